@@ -57,3 +57,12 @@ def test_tells_that_do_not_match_an_ask_are_refused(tmp_path, capsys):
     assert main(["tell", str(d), "--id", first, "--reward", "0.5"]) == 2
     assert "was told already" in capsys.readouterr().err
     assert main(["ask", str(tmp_path)]) == 2
+
+
+def test_negative_rewards_in_scientific_notation_are_values(tmp_path, capsys):
+    d = tmp_path / "robot"
+    assert main(["learn", "init", "--out", str(d), *SETS]) == 0
+    assert main(["ask", str(d), "--json"]) == 0
+    capsys.readouterr()
+    assert main(["tell", str(d), "--reward", "-5e-05", "--speed", "-5E-6", "--json"]) == 0  # not options
+    assert json.loads(capsys.readouterr().out)["told"] == 1

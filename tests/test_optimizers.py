@@ -103,8 +103,8 @@ def test_cmaes_leaves_the_global_numpy_stream_alone():
 
 
 def test_registry_and_bad_settings():
-    assert set(OPTIMIZERS) == {"pgpe", "cmaes", "random"}
-    for table, message in [({"name": "nelder-mead"}, "optimizer.name: expected one of pgpe, cmaes, random"),
+    assert set(OPTIMIZERS) == {"pgpe", "cmaes", "random", "bo"}
+    for table, message in [({"name": "nelder-mead"}, "optimizer.name: expected one of pgpe, cmaes, random, bo"),
                            ({"name": "cmaes", "sigma0": 0.0}, "optimizer.sigma0: must be > 0"),
                            ({"name": "cmaes", "restarts": "lpop"}, "optimizer.restarts: expected one of none, ipop, bipop"),
                            ({"name": "cmaes", "alpha_mu": 0.1}, "optimizer.alpha_mu: unknown key"),

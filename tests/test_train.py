@@ -116,7 +116,7 @@ def test_reward_presets_and_units():
 @pytest.mark.parametrize(
     "argv, message",
     [
-        (["train", "nope"], "config: unknown preset 'nope'; presets: thesis-trial1, thesis-trial1-cmaes, thesis-trial1-pgpe,"),
+        (["train", "nope"], "config: unknown preset 'nope'; presets: fast, fast-trial2, thesis-trial1, thesis-trial1-bo, thesis-trial1-cmaes, thesis-trial1-pgpe,"),
         (["train", "--set", "optimizer.alpha=1"], "optimizer.alpha: unknown key"),
         (["train", "--set", "episodes=0"], "episodes: must be >= 1"),
         (["train", "--set", "optimizer.baseline=zero"], "optimizer.baseline: expected one of"),
@@ -184,3 +184,16 @@ def test_pgpe_preset_trains_and_resumes_bit_identically(tmp_path):
     lo, hi = cfg.space.lower(), cfg.space.upper()
     p = np.array([final["parameters"][n] for n in cfg.space.names])
     assert np.all(p >= lo) and np.all(p <= hi)
+
+
+def test_learned_cpg_files_of_a_wave_run_swim_the_learned_gait(tmp_path, capsys):
+    """cpg_learned.toml is the whole CPG: the parameters the search holds fixed (the wave CPG's
+    u) are written beside the learned ones, so simulating the file gives final.json's speed."""
+    d = tmp_path / "w"
+    assert main(["train", "wave-trial1", "--episodes", "2", "--set", "optimizer.rollouts=3", "--set", "sim.duration_s=4.0",
+                 "--out", str(d), "--quiet"]) == 0
+    capsys.readouterr()
+    assert tomllib.loads((d / "cpg_learned.toml").read_text())["parameters"]["u"] == 1.0
+    assert main(["simulate", "--cpg", str(d / "cpg_learned.toml"), "--duration", "4", "--json"]) == 0
+    speed = json.loads(capsys.readouterr().out)["mean_forward_speed_m_s"]
+    assert speed == pytest.approx(json.loads((d / "final.json").read_text())["final"]["speed_m_s"], rel=1e-12)

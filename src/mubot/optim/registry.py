@@ -32,6 +32,7 @@ OPTIMIZERS: dict[str, Entry] = {
     "pgpe": Entry(".pgpe", "pgpe_config_from_dict", "PGPE"),
     "cmaes": Entry(".cmaes", "cmaes_config_from_dict", "CMAES"),
     "random": Entry(".random_search", "random_config_from_dict", "RandomSearch"),
+    "bo": Entry(".bo", "bo_config_from_dict", "BayesOpt"),
 }
 
 

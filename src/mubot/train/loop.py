@@ -246,11 +246,12 @@ def _train(cfg: TrainConfig, run_dir: Path, resume: bool, progress: Callable[[di
 
 
 def _learned_parameters(cfg: TrainConfig, learned: np.ndarray) -> dict[str, Any]:
-    """The learned means as a CPG file's [parameters] (one value, or a list per module)."""
+    """The learned means as a CPG file's [parameters] (one value, or a list per module), beside
+    the parameters the search holds fixed (e.g. the wave CPG's u): the file is the whole CPG."""
     kinds: dict[str, list[float]] = {}
     for name, v in cfg.space.as_dict(learned).items():
         kinds.setdefault(name.rsplit("_", 1)[0] if cfg.space.layout == "per-module" else name, []).append(v)
-    return {k: (v[0] if len(v) == 1 else v) for k, v in kinds.items()}
+    return {**cfg.cpg.data.get("parameters", {}), **{k: (v[0] if len(v) == 1 else v) for k, v in kinds.items()}}
 
 
 def _voltage_notes(cfg: TrainConfig) -> list[str]:

@@ -1,0 +1,119 @@
+"""The performance table of the README in one run: ``python benchmarks/run.py perf``.
+
+Rows (each a fresh process where the row is about a process):
+- ``mubot train thesis-trial1``, warm: process wall time with the compiled code cached;
+- the same, cold: with an empty Numba cache (``NUMBA_CACHE_DIR`` a new directory), as the
+  first run after ``pip install .``;
+- one trial-1 batch (15 rollouts of 11 s) on mubot-5 and mubot-9 against the MuJoCo peer of
+  ``bench_sim`` (MuJoCo RK4 at the same step, the hydrodynamic forces in NumPy, batched);
+- rollout-steps per second at B = 1,000 (mubot-5, 11 s);
+- ``mubot animate`` of a thesis-trial1 run (221 frames), process wall time;
+- the profile behind them: one rollout-step on one thread with the physics alone (a sine below
+  the stops), with stop events, with trial 1's in-loop CPG, and what that cost sets as trial 1's
+  floor on two threads; the compile time a cold start pays (cold minus warm process, a sine
+  rollout and a training).
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+from bench_sim import MujocoPeer, _ours
+from mubot.cpg import cpg_controller_from_spec
+from mubot.robot import load_robot
+from mubot.sim import SimConfig, simulate, sine
+
+PY = sys.executable
+
+
+def _wall(cmd: list[str], env: dict | None = None) -> float:
+    t0 = time.perf_counter()
+    subprocess.run(cmd, check=True, capture_output=True, env=env)
+    return time.perf_counter() - t0
+
+
+def _peer(robot, batch: int, steps: int) -> float:
+    """Seconds the peer needs for ``steps`` steps of 2 ms of the whole batch (batched forces)."""
+    peer = MujocoPeer(robot, batch)
+    peer.run(5)
+    return peer.run(steps)
+
+
+def run(quick: bool = False) -> list[dict]:
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        run_dir = Path(tmp) / "t1"
+        train = [PY, "-m", "mubot", "train", "thesis-trial1", "--quiet", "--json"]
+        _wall([*train, "--out", str(Path(tmp) / "warmup")])  # the cache is warm after this
+        rows.append(dict(what="mubot train thesis-trial1, warm (process wall)", value=_wall([*train, "--out", str(run_dir)]),
+                         unit="s", target="<= 4 s"))
+        env = dict(os.environ, NUMBA_CACHE_DIR=str(Path(tmp) / "empty-cache"))
+        rows.append(dict(what="the same, cold (empty Numba cache, as after pip install)",
+                         value=_wall([*train, "--out", str(Path(tmp) / "cold")], env), unit="s", target="<= 12 s"))
+        for name, target in (("mubot-5", 40), ("mubot-9", 20)):
+            robot = load_robot(name)
+            ours = min(_ours(robot, 15, 11.0) for _ in range(3))
+            steps = 500 if quick else 1500
+            peer = _peer(robot, 15, steps) * 5500 / steps  # scaled to 11 s: the peer's cost per step is flat
+            rows.append(dict(what=f"{name}, 15 rollouts x 11 s: mubot {ours:.3f} s, MuJoCo peer {peer:.2f} s", value=peer / ours,
+                             unit="x", target=f">= {target}x"))
+        B = 200 if quick else 1000
+        wall = min(_ours(load_robot("mubot-5"), B, 11.0) for _ in range(2))
+        rows.append(dict(what=f"mubot-5, B = {B}, rollout-steps per second", value=B * 5500 / wall, unit="/s", target=">= 2e6"))
+        rows.append(dict(what="mubot animate of a thesis-trial1 run (221 frames, process wall)",
+                         value=_wall([PY, "-m", "mubot", "animate", str(run_dir), "--out", str(Path(tmp) / "a.gif"), "--quiet"]),
+                         unit="s", target="<= 3 s"))
+        rows += _profile(tmp, rows[0]["value"], rows[1]["value"])
+    return rows
+
+
+def _per_step(robot, ctrl, batch: int) -> float:
+    """Seconds per rollout-step, one thread, 11 s rollouts (best of 3)."""
+    simulate(robot, ctrl, SimConfig(duration=0.1, threads=1), record="minimal")
+    best = np.inf
+    for _ in range(3):
+        t0 = time.perf_counter()
+        simulate(robot, ctrl, SimConfig(duration=11.0, record_rate=10.0, threads=1), record="minimal")
+        best = min(best, time.perf_counter() - t0)
+    return best / (batch * 5500)
+
+
+def _profile(tmp: str, warm_train: float, cold_train: float) -> list[dict]:
+    B = 16
+    r5 = load_robot("mubot-5")
+    spec = cpg_controller_from_spec("thesis-table-4-1", 4)[1]
+    cpg = cpg_controller_from_spec("thesis-table-4-1", 4, np.repeat(spec.space.defaults()[None], B, 0))[0]
+    cases = [("physics alone (sine 2 V, below the stops)", sine(np.full(B, 2.0), np.linspace(2.0, 4.0, B), 0.8)),
+             ("with stop events (sine 10 V, bench_sim's gait)", sine(np.full(B, 10.0), np.linspace(2.0, 4.0, B), 0.8)),
+             ("trial 1's in-loop CPG (Table 4-1, its kinks cut)", cpg)]
+    rows, costs = [], []
+    for what, ctrl in cases:
+        costs.append(_per_step(r5, ctrl, B))
+        rows.append(dict(what=f"profile: one mubot-5 rollout-step, one thread, {what}", value=costs[-1] * 1e6, unit=" us",
+                         target="-"))
+    rows.append(dict(what="profile: trial 1's floor on 2 threads at that CPG cost (5.5 M steps)", value=5.5e6 * costs[-1] / 2,
+                     unit="s", target="-"))
+    rows.append(dict(what="profile: trial 1's floor with the physics alone (no stops, no CPG)", value=5.5e6 * costs[0] / 2,
+                     unit="s", target="-"))
+    sim = [PY, "-m", "mubot", "simulate", "--sine", "10,3,0.8", "--duration", "0.1", "--json"]
+    warm = _wall(sim)
+    cold = _wall(sim, dict(os.environ, NUMBA_CACHE_DIR=str(Path(tmp) / "empty-cache-2")))
+    rows.append(dict(what="profile: compile a cold start pays, time loop + sine (cold - warm simulate)", value=cold - warm,
+                     unit="s", target="-"))
+    rows.append(dict(what="profile: compile a cold start pays, training (cold - warm train)", value=cold_train - warm_train,
+                     unit="s", target="-"))
+    return rows
+
+
+def table(rows: list[dict]) -> str:
+    out = [f"{'what':<72} {'measured':>12} {'target':>10}"]
+    for r in rows:
+        v = f"{r['value']:.3g}{r['unit'] if r['unit'] != '/s' else ' /s'}"
+        out.append(f"{r['what']:<72} {v:>12} {r['target']:>10}")
+    return "\n".join(out)

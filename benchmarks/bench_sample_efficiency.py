@@ -1,0 +1,134 @@
+"""Sample efficiency for the physical robot's budget: Bayesian optimisation against CMA-ES, PGPE
+and random search on the thesis's two trials, 200 rollouts a run, 5 seeds, with and without
+measurement noise (5 % and 10 % of the best known reward, Gaussian, on every rollout).
+
+Per trial, optimiser and noise level: the median rollouts before the optimiser's answer (its
+``mean``: the incumbent for BO, the distribution mean for CMA-ES and PGPE, the best measured
+rollout for random search) first scored 80 % and 90 % of the best known reward, re-simulated
+without noise — what the robot would swim with — and the same for the best *measured* rollout
+(under noise, the luckiest measurement, scored on its true reward); with how many seeds got
+there within the budget. A seed that did not counts as never in the median (so the median is
+shown only when most seeds got there).
+
+Run: ``python benchmarks/bench_sample_efficiency.py [--quick] [--jobs N]`` (each run is cached
+in ``benchmarks/out/sample_efficiency/``: a rerun prints the table at once; ``--fresh`` reruns),
+or ``python benchmarks/run.py sample-efficiency``. Full: 120 runs; BO's are the slow ones (about
+a minute each on one core), the others seconds.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from multiprocessing import Pool
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+from sample_efficiency import BEST_KNOWN, median_hits, rollouts_to, run_curve  # noqa: E402
+
+OUT = Path(__file__).resolve().parent / "out" / "sample_efficiency"
+SEEDS = (0, 1, 2, 3, 4)
+BUDGET = 200
+NOISES = (0.0, 0.05, 0.10)
+#: label → the trial's preset (its PGPE run: the thesis's settings; the travelling-wave CPG's
+#: preset is CMA-ES, so its PGPE row switches the optimiser)
+TRIALS = {"trial 1": "thesis-trial1", "trial 1, wave CPG": "wave-trial1", "trial 2": "thesis-trial2"}
+#: label → (preset suffix, extra settings); every method keeps its preset's rollouts per batch
+#: but BO, which takes 5 (a smaller batch is more sample-efficient; 5 still fill a simulated batch)
+METHODS = {
+    "BO": ("-bo", []),
+    "CMA-ES": ("-cmaes", []),
+    "PGPE": ("", []),
+    "random": ("", ["optimizer.name=random"]),
+}
+#: (trial preset, method) whose preset is not the pattern above
+PRESETS = {("wave-trial1", "CMA-ES"): ("wave-trial1", []), ("wave-trial1", "PGPE"): ("wave-trial1", ["optimizer.name=pgpe"])}
+MARKS = (0.8, 0.9)
+
+
+def _job(args: tuple) -> dict:
+    method, trial, noise, seed, budget, fresh = args
+    suffix, sets = METHODS[method]
+    preset, sets = PRESETS.get((TRIALS[trial], method), (TRIALS[trial] + suffix, sets))
+    path = OUT / f"{method}_{preset}_n{int(noise * 100):02d}_s{seed}_b{budget}.json"
+    if path.is_file() and not fresh:
+        return json.loads(path.read_text())
+    curve = run_curve(preset, ["sim.threads=1", *sets], seed, budget, noise, BEST_KNOWN[TRIALS[trial]])
+    row = {"method": method, "trial": trial, "noise": noise, "seed": seed, "budget": budget,
+           **{k: v.tolist() for k, v in curve.items()}}
+    OUT.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(row))
+    return row
+
+
+def jobs(quick: bool, fresh: bool = False, trials=None, noises=None, methods=None) -> list[tuple]:
+    seeds = SEEDS[:2] if quick else SEEDS
+    budget = 60 if quick else BUDGET
+    noises = noises if noises is not None else (NOISES[::2] if quick else NOISES)
+    # BO first: the long runs start while the pool is fresh
+    return [(m, t, n, s, budget, fresh) for m in methods or METHODS for t in trials or TRIALS for n in noises for s in seeds]
+
+
+def run(quick: bool = False, n_jobs: int = 1, fresh: bool = False, trials=None, noises=None, methods=None) -> list[dict]:
+    todo = jobs(quick, fresh, trials, noises, methods)
+    if n_jobs > 1:
+        with Pool(n_jobs) as pool:
+            return pool.map(_job, todo, chunksize=1)
+    return [_job(j) for j in todo]
+
+
+def _at(run: dict, key: str, n: int) -> float:
+    """``run[key]`` after the last batch that ended within ``n`` rollouts."""
+    i = int(np.searchsorted(run["rollouts"], n, side="right")) - 1
+    return float(run[key][i]) if i >= 0 else float("nan")
+
+
+def table(rows: list[dict]) -> str:
+    groups: dict[tuple, list[dict]] = {}
+    for r in rows:
+        groups.setdefault((r["trial"], r["method"], r["noise"]), []).append(r)
+    budget = max(r["budget"] for r in rows)
+    head = (f"{'trial':<17} {'method':<7} {'noise':>5} {'answer to 50%':>14} {'answer to 80%':>14} {'answer to 90%':>14} "
+            f"{'best to 80%':>12} {'best to 90%':>12} {'answer @150':>20} {f'answer @{budget}':>20} {f'best @{budget}':>20} {'s/batch':>8}")
+    out = [head]
+    for (trial, method, noise), runs in groups.items():
+        ref = BEST_KNOWN[TRIALS[trial]]
+        curves = [{k: np.asarray(v) for k, v in r.items() if isinstance(v, list)} for r in runs]
+        cells = [median_hits([rollouts_to(c, key, f * ref) for c in curves]) for key, f in
+                 (("rec", 0.5), ("rec", 0.8), ("rec", 0.9), ("best", 0.8), ("best", 0.9))]
+
+        def share(key: str, n: int) -> str:
+            v = np.array([_at(c, key, n) for c in curves]) / ref
+            return f"{np.median(v):.0%} ({v.min():.0%}–{v.max():.0%})"
+
+        out.append(f"{trial:<17} {method:<7} {noise:>5.0%} " + " ".join(f"{c:>14}" for c in cells[:3]) + " "
+                   + " ".join(f"{c:>12}" for c in cells[3:]) + f" {share('rec', 150):>20} {share('rec', budget):>20} "
+                   f"{share('best', budget):>20} {np.median([np.mean(r['ask_s']) for r in runs]):>8.2f}")
+    out.append(f"(rollouts: median over {len(next(iter(groups.values())))} seeds, a miss counting as never, and how many "
+               f"seeds got there within {budget} rollouts; 'answer': the optimiser's mean re-simulated without noise, "
+               f"'best': the true reward of the best measured rollout; @N: share of the best known after N rollouts, "
+               f"median (min–max); best known: " + ", ".join(f"{t} {BEST_KNOWN[p]:.4g}" for t, p in TRIALS.items())
+               + "; s/batch: ask + tell, wall-clock)")
+    return "\n".join(out)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="2 seeds, 60 rollouts, noise 0 and 10 %%")
+    ap.add_argument("--jobs", type=int, default=1, help="runs in parallel (processes)")
+    ap.add_argument("--fresh", action="store_true", help="ignore cached runs")
+    ap.add_argument("--trial", action="append", choices=list(TRIALS), help="only this trial (repeatable)")
+    ap.add_argument("--noise", action="append", type=float, help="only this noise level (repeatable)")
+    ap.add_argument("--method", action="append", choices=list(METHODS), help="only this method (repeatable)")
+    args = ap.parse_args(argv)
+    print(table(run(args.quick, args.jobs, args.fresh, args.trial, args.noise, args.method)))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,76 @@
+"""Shared by the sample-efficiency benchmarks: one optimiser run on a training preset with a
+budget of rollouts and optional measurement noise, recording after every batch the true
+(noise-free) reward of what the optimiser would return and of the best measured rollout.
+
+The noise is what a physical robot's speed measurement adds: Gaussian, standard deviation
+``noise`` × the trial's best known reward, the same for every rollout (near the optimum, where
+the 80 % and 90 % marks lie, this is ``noise`` of the reward itself). The optimiser sees only
+the noisy rewards; the curves are scored on the true ones."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from mubot.train.config import apply_overrides, load_train_config, resolve
+from mubot.train.loop import evaluate
+
+#: best known rewards (noise-free), and how they were found. The thesis's CPG: CMA-ES with IPOP
+#: restarts at 10x the budget (``mubot train thesis-trialN-cmaes --set optimizer.restarts=ipop
+#: --episodes 670|830``), the highest final mean or rollout of any seed (trial 1: 0.288 m/s;
+#: trial 2: 0.249 m/s without drift). The travelling-wave CPG: the best gait known on this body
+#: in any parameter space, the refined best sine wave (15 V, 8.75 Hz, 1.31 rad: 0.367 m/s,
+#: ``python benchmarks/run.py gaits``), so its 90 % mark is stricter than the thesis CPG's.
+BEST_KNOWN = {"thesis-trial1": 2.8834, "wave-trial1": 3.670, "thesis-trial2": 24.96}
+
+
+def run_curve(preset: str, sets: list[str], seed: int, budget: int, noise: float = 0.0, ref: float = 1.0) -> dict:
+    """Train ``preset`` (with ``--set`` style ``sets``) for ``budget`` rollouts, the rewards the
+    optimiser sees carrying Gaussian noise of standard deviation ``noise`` × ``ref``.
+
+    Whole batches run until the budget is spent (the last may pass it; marks reached past the
+    budget count as missed). Returns per batch: ``rollouts`` (cumulative), ``rec`` (true reward of ``opt.mean``, the
+    optimiser's answer), ``best`` (true reward of the rollout of highest measured reward so
+    far), and ``ask_s`` (seconds in ask + tell)."""
+    cfg = resolve(apply_overrides(load_train_config(preset), [*sets, f"seed={seed}"]))
+    opt = cfg.make_optimizer()
+    state = opt.init(seed)
+    noise_rng = np.random.default_rng([seed, int(round(noise * 1000)), 7])
+    n, best_measured, best_true = 0, -np.inf, -np.inf
+    out: dict[str, list[float]] = {"rollouts": [], "rec": [], "best": [], "ask_s": []}
+    while n < budget:
+        t0 = time.perf_counter()
+        state, X = opt.ask(state)
+        t_ask = time.perf_counter() - t0
+        r = evaluate(cfg, X).rewards
+        measured = r + noise * ref * noise_rng.standard_normal(r.shape)
+        t0 = time.perf_counter()
+        state, _ = opt.tell(state, measured)
+        t_tell = time.perf_counter() - t0
+        i = int(np.argmax(measured))
+        if measured[i] > best_measured:
+            best_measured, best_true = float(measured[i]), float(r[i])
+        n += X.shape[0]
+        out["rollouts"].append(n)
+        out["rec"].append(float(evaluate(cfg, opt.mean(state)[None]).rewards[0]))
+        out["best"].append(best_true)
+        out["ask_s"].append(t_ask + t_tell)
+    return {k: np.asarray(v) for k, v in out.items()}
+
+
+def rollouts_to(curve: dict, key: str, target: float) -> float | None:
+    """Rollouts before ``curve[key]`` first reached ``target`` (None if it never did)."""
+    hit = np.nonzero(curve[key] >= target)[0]
+    return float(curve["rollouts"][hit[0]]) if hit.size else None
+
+
+def median_hits(values: list[float | None]) -> str:
+    """'median (reached/seeds)' over the seeds that reached the mark; a run that did not counts
+    as the budget's end in the median only when most did not (then '>budget')."""
+    hit = [v for v in values if v is not None]
+    if len(hit) * 2 > len(values):
+        # the median over all seeds, a miss counting as infinity: defined when most reached it
+        med = float(np.median([v if v is not None else np.inf for v in values]))
+        return f"{med:.0f} ({len(hit)}/{len(values)})"
+    return f"— ({len(hit)}/{len(values)})"

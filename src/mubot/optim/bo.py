@@ -1,0 +1,431 @@
+"""Bayesian optimisation (a Gaussian-process surrogate and a noise-aware expected improvement),
+batched, behind the optimiser seam: the sample-efficient choice for a few hundred rollouts on
+the physical robot, where each rollout costs minutes and its reward is noisy.
+
+The surrogate is scikit-learn's ``GaussianProcessRegressor``: a Matérn-5/2 kernel with one
+length scale per parameter (ARD) times a signal variance, plus a white-noise term whose level
+is fitted by maximum likelihood (``noise = "fit"``) or held at a tiny jitter (``"none"``, a
+deterministic simulator). It models the rewards after a monotone warp that compresses the
+tail below their median (a diverged rollout's −1 or trial 2's large penalties would otherwise
+set the kernel's scale) and standardisation.
+
+The acquisition is log expected improvement on the latent reward (the noise excluded) over the
+best *posterior mean* at an observed point, not over the best noisy observation: a lucky
+rollout does not set the bar (the "plug-in" EI for noisy objectives, Picheny et al. 2013), and
+the logarithm keeps its gradient alive far from the incumbent (Ament et al. 2023). A batch of
+``rollouts`` points is chosen one at a time by the Kriging believer (Ginsbourger et al. 2010):
+each chosen point joins the data with the posterior mean as its value, which leaves the mean
+untouched and shrinks the variance there, so the next point goes elsewhere.
+
+Search box and warm start: the GP works in the unit cube mapped onto the CPG's bounds
+(``prior = "bounds"``) or onto mean0 ± ``prior_width`` × sigma0, clipped to the bounds
+(``prior = "mean"``: a warm start from a simulated optimum, its mean and width given through
+the CPG's parameters and search sigma as every optimiser gets them). The initial design is the
+mean itself (``include_mean``) and a Latin hypercube of the box.
+
+Determinism and resume: the state holds every observation, the generator's state and the
+fitted kernel hyper-parameters (log values, as scikit-learn keeps them); the GP is refitted
+from those alone, so a checkpoint written as JSON continues bit for bit. ``mean`` is the
+incumbent (the observed point of highest posterior mean), ``std`` the fitted length scales in
+parameter units (the distance over which the surrogate expects the reward to change).
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass, fields
+from typing import Any
+
+import numpy as np
+from scipy.linalg import cho_solve, cholesky, solve_triangular
+from scipy.optimize import minimize
+from scipy.special import erfcx, log_ndtr
+from scipy.stats import qmc  # its rng= argument: SciPy >= 1.15 (the extra asks for it)
+
+from ..errors import ConfigError, check_bool, check_choice, check_int, check_keys, check_number
+
+try:  # an optional extra: the other optimisers run without it
+    from sklearn.exceptions import ConvergenceWarning
+    from sklearn.gaussian_process import GaussianProcessRegressor
+    from sklearn.gaussian_process.kernels import ConstantKernel, Matern, WhiteKernel
+    from threadpoolctl import threadpool_limits
+except ImportError:  # pragma: no cover - exercised only where the extra is missing
+    GaussianProcessRegressor = None
+
+__all__ = ["BOConfig", "BayesOpt", "BOState", "bo_config_from_dict", "MISSING_EXTRA"]
+
+ACQUISITIONS = ("logei", "ucb")
+NOISES = ("fit", "none")
+PRIORS = ("bounds", "mean")
+WARPS = ("log-below-median", "none")
+MISSING_EXTRA = 'optimizer.name: "bo" needs scikit-learn; install the extra: pip install "mubot[bo]"'
+#: white-noise level of a deterministic objective (standardised reward units²): a jitter only
+JITTER = 1e-6
+#: trust region side lengths in the unit cube: initial, largest, smallest (TuRBO's)
+TR_INIT, TR_MAX, TR_MIN = 0.8, 1.6, 0.5**7
+#: a positive parameter is searched on a log scale when upper/lower is at least this
+LOG_SPAN = 10.0
+_LOG_SQRT_2PI = 0.5 * math.log(2.0 * math.pi)
+
+
+@dataclass(frozen=True)
+class BOConfig:
+    popsize: int = 5  # points per ask: one batch of simulated rollouts
+    initial: int = 10  # initial design (the mean, then a Latin hypercube), before any GP
+    acquisition: str = "logei"
+    xi: float = 0.0  # EI's margin over the incumbent, standardised reward units
+    beta: float = 2.0  # UCB: the mean plus beta standard deviations
+    noise: str = "fit"
+    noise_max: float = 0.5  # the fitted noise variance's upper bound, standardised units²
+    length_min: float = 0.01  # the length scales' lower bound (unit cube): finer structure is noise
+    warp: str = "log-below-median"
+    prior: str = "bounds"
+    prior_width: float = 3.0  # prior "mean": the box half-width, in sigma0
+    include_mean: bool = True  # evaluate mean0 first (the preset's start or a warm start)
+    log_inputs: bool = True  # log scale for positive parameters whose box spans >= LOG_SPAN
+    restarts: int = 2  # random restarts of the kernel's likelihood maximisation
+    trust_region: bool = False  # TuRBO's box around the incumbent (Eriksson et al. 2019)
+    candidates: int = 1024  # random points scored per acquisition maximisation
+    local_starts: int = 4  # of which the best are polished by L-BFGS-B
+
+    def __post_init__(self) -> None:
+        check_int(self.popsize, "optimizer.rollouts", minimum=1)
+        check_int(self.initial, "optimizer.initial", minimum=2)
+        check_choice(self.acquisition, "optimizer.acquisition", ACQUISITIONS)
+        check_number(self.xi, "optimizer.xi", minimum=0.0)
+        check_number(self.beta, "optimizer.beta", minimum=0.0)
+        check_choice(self.noise, "optimizer.noise", NOISES)
+        check_number(self.noise_max, "optimizer.noise_max", minimum=1e-4, maximum=10.0)
+        check_number(self.length_min, "optimizer.length_min", minimum=1e-3, maximum=1.0)
+        check_choice(self.warp, "optimizer.warp", WARPS)
+        check_choice(self.prior, "optimizer.prior", PRIORS)
+        check_number(self.prior_width, "optimizer.prior_width", minimum=0.0, strict_min=True)
+        check_bool(self.include_mean, "optimizer.include_mean")
+        check_bool(self.log_inputs, "optimizer.log_inputs")
+        check_bool(self.trust_region, "optimizer.trust_region")
+        check_int(self.restarts, "optimizer.restarts", minimum=0, maximum=50)
+        check_int(self.candidates, "optimizer.candidates", minimum=16)
+        check_int(self.local_starts, "optimizer.local_starts", minimum=0, maximum=self.candidates)
+
+    def to_dict(self) -> dict[str, Any]:
+        d = {f.name: getattr(self, f.name) for f in fields(self)}
+        d["rollouts"] = d.pop("popsize")
+        return d
+
+
+def bo_config_from_dict(data: dict[str, Any]) -> BOConfig:
+    """A :class:`BOConfig` from an ``[optimizer]`` table (without ``name``)."""
+    data = dict(data)
+    allowed = [f.name for f in fields(BOConfig) if f.name != "popsize"] + ["rollouts"]
+    check_keys(data, "optimizer", allowed + ["name"])
+    data.pop("name", None)
+    if "rollouts" in data:
+        data["popsize"] = data.pop("rollouts")
+    return BOConfig(**data)
+
+
+@dataclass
+class BOState:
+    """Everything the search needs to continue; points in the unit cube of the search box."""
+
+    rng: dict  # numpy PCG64 bit-generator state
+    design: np.ndarray  # initial-design points not yet asked (k, d)
+    X: np.ndarray  # observed points (n, d)
+    y: np.ndarray  # their rewards (n,)
+    theta: np.ndarray | None = None  # fitted kernel hyper-parameters (log), None before the first fit
+    incumbent: int = -1  # index into X of the highest posterior mean; -1 before any data
+    pending: np.ndarray | None = None  # the batch of the last ask
+    tr: list[float] | None = None  # trust region: [side length (unit cube), successes, failures, best reward]
+
+
+class BayesOpt:
+    """Batched GP Bayesian optimisation over a finite box [lower, upper], maximising the reward."""
+
+    def __init__(self, config: BOConfig, mu0: np.ndarray, sigma0: np.ndarray, lower: np.ndarray, upper: np.ndarray):
+        if GaussianProcessRegressor is None:
+            raise ConfigError(MISSING_EXTRA)
+        self.config = config
+        lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
+        mu0, sigma0 = np.asarray(mu0, dtype=float), np.asarray(sigma0, dtype=float)
+        if not (np.all(np.isfinite(lower)) and np.all(np.isfinite(upper))):
+            raise ConfigError("optimizer: Bayesian optimisation needs finite bounds on every parameter")
+        if np.any(lower >= upper):
+            raise ConfigError("optimizer: bounds must have lower < upper")
+        if mu0.shape != lower.shape or np.any(mu0 < lower) or np.any(mu0 > upper):
+            raise ConfigError("optimizer: initial mean outside the bounds")
+        if sigma0.shape != lower.shape or np.any(sigma0 <= 0) or not np.all(np.isfinite(sigma0)):
+            raise ConfigError("optimizer: initial sigma must be finite and > 0 for every parameter")
+        if config.prior == "mean":  # the warm start's box: the prior width around the mean, inside the bounds
+            lower, upper = np.maximum(lower, mu0 - config.prior_width * sigma0), np.minimum(upper, mu0 + config.prior_width * sigma0)
+        # the GP's coordinates: each parameter mapped onto [0, 1], on a log scale where its box is
+        # positive and spans a decade or more (time constants: a 5 ms and a 50 ms τ differ as much
+        # as 50 ms and 500 ms do)
+        self.log = (lower > 0) & (upper >= LOG_SPAN * lower) if config.log_inputs else np.zeros(lower.size, dtype=bool)
+        self._glo, self._ghi = self._g(lower), self._g(upper)
+        self.lower, self.scale = lower, upper - lower
+        self._u0 = self._to_u(mu0)
+        self._mu0 = mu0
+
+    @property
+    def popsize(self) -> int:
+        return self.config.popsize
+
+    # --- coordinates
+    def _g(self, theta: np.ndarray) -> np.ndarray:
+        return np.where(self.log, np.log(np.where(self.log, theta, 1.0)), theta)
+
+    def _to_theta(self, u: np.ndarray) -> np.ndarray:
+        g = self._glo + np.clip(u, 0.0, 1.0) * (self._ghi - self._glo)
+        theta = np.where(self.log, np.exp(np.where(self.log, g, 0.0)), g)
+        return np.clip(theta, self.lower, self.lower + self.scale)  # exp(log(x)) may round past a bound
+
+    def _to_u(self, theta: np.ndarray) -> np.ndarray:
+        return np.clip((self._g(np.asarray(theta, dtype=float)) - self._glo) / (self._ghi - self._glo), 0.0, 1.0)
+
+    # --- the seam
+    def init(self, seed: int) -> BOState:
+        rng = np.random.Generator(np.random.PCG64(seed))
+        d, n = self._u0.size, self.config.initial
+        lhs = qmc.LatinHypercube(d=d, rng=rng).random(n - 1 if self.config.include_mean else n)
+        design = np.vstack([self._u0[None], lhs]) if self.config.include_mean else lhs
+        return BOState(rng=rng.bit_generator.state, design=design, X=np.empty((0, d)), y=np.empty(0))
+
+    def ask(self, state: BOState) -> tuple[BOState, np.ndarray]:
+        if state.pending is not None:
+            raise RuntimeError("optimizer: ask() twice without a tell()")
+        q = self.popsize
+        take = state.design[:q]
+        batch = [take]
+        if take.shape[0] < q:
+            rng = self._rng(state)
+            batch.append(self._propose(state, q - take.shape[0], take, rng))
+            state.rng = rng.bit_generator.state
+        state.design = state.design[take.shape[0]:]
+        state.pending = np.vstack(batch)
+        return state, self._to_theta(state.pending)
+
+    def tell(self, state: BOState, rewards: np.ndarray) -> tuple[BOState, dict[str, float]]:
+        r = np.asarray(rewards, dtype=float)
+        if state.pending is None:
+            raise RuntimeError("optimizer: tell() without a pending ask()")
+        if r.shape != (state.pending.shape[0],) or not np.all(np.isfinite(r)):
+            raise ValueError(f"optimizer: expected {state.pending.shape[0]} finite rewards, got {np.shape(rewards)}")
+        state.X = np.vstack([state.X, state.pending])
+        state.y = np.concatenate([state.y, r])
+        state.pending = None
+        rng = self._rng(state)
+        gp = self._fit(state, rng)
+        state.rng = rng.bit_generator.state
+        state.theta = gp.kernel_.theta.copy()
+        post = self._posterior(state)
+        mu = post.mean(state.X)
+        state.incumbent = int(np.argmax(mu))
+        if self.config.trust_region and state.design.shape[0] == 0:
+            state.tr = self._update_region(state.tr, float(r.max()), float(state.y[:-r.size].max()) if state.y.size > r.size else -np.inf)
+        return state, {"evaluations": float(state.y.size), "incumbent_mean": float(mu[state.incumbent]),
+                       "noise_var": post.noise, "best_observed": float(state.y.max())}
+
+    def _update_region(self, tr: list[float] | None, batch_best: float, before: float) -> list[float]:
+        """TuRBO's rule: the side doubles after 3 batches in a row that improved on the best
+        reward, halves after max(4, d)/q that did not; a region shrunk below 0.5⁷ reopens whole."""
+        length, succ, fail, best = tr if tr is not None else [TR_INIT, 0.0, 0.0, before]
+        if batch_best > best + 1e-3 * abs(best):
+            succ, fail, best = succ + 1, 0.0, batch_best
+        else:
+            succ, fail = 0.0, fail + 1
+        if succ >= 3:
+            length, succ = min(2 * length, TR_MAX), 0.0
+        elif fail >= math.ceil(max(4, self._u0.size) / self.popsize):
+            length, fail = length / 2, 0.0
+        if length < TR_MIN:
+            length = TR_MAX
+        return [length, succ, fail, best]
+
+    def mean(self, state: BOState) -> np.ndarray:
+        """The incumbent (the observed point of highest posterior mean; mean0 before any data)."""
+        return self._mu0.copy() if state.incumbent < 0 else self._to_theta(state.X[state.incumbent])
+
+    def std(self, state: BOState) -> np.ndarray:
+        """One fitted length scale in parameter units: the extent of the incumbent ± half a length
+        scale (the box's, at most; before any fit: the box's uniform standard deviation, width/√12)."""
+        if state.theta is None:
+            return self.scale / math.sqrt(12.0)
+        ls = np.exp(state.theta[1:1 + self.scale.size])  # theta: log(signal var), log(length scales), log(noise)
+        u = state.X[state.incumbent]
+        return self._to_theta(np.minimum(u + ls / 2, 1.0)) - self._to_theta(np.maximum(u - ls / 2, 0.0))
+
+    def state_to_dict(self, state: BOState) -> dict[str, Any]:
+        def arr(a):
+            return None if a is None else a.tolist()
+
+        return {"rng": state.rng, "design": arr(state.design), "X": arr(state.X), "y": arr(state.y), "theta": arr(state.theta),
+                "incumbent": state.incumbent, "pending": arr(state.pending), "tr": state.tr}
+
+    def state_from_dict(self, data: dict[str, Any]) -> BOState:
+        d = self._u0.size
+
+        def arr(key: str, ndim: int, optional: bool = False) -> np.ndarray | None:
+            if data[key] is None and optional:
+                return None
+            a = np.asarray(data[key], dtype=float).reshape((-1, d) if ndim == 2 else (-1,))
+            if not np.all(np.isfinite(a)):
+                raise ValueError(f"{key}: values must be finite")
+            return a
+
+        X, y = arr("X", 2), arr("y", 1)
+        if X.shape[0] != y.shape[0]:
+            raise ValueError(f"X has {X.shape[0]} points, y {y.shape[0]} rewards")
+        np.random.Generator(np.random.PCG64()).bit_generator.state = data["rng"]  # raises on a corrupt stream state
+        incumbent = int(data["incumbent"])
+        if not -1 <= incumbent < X.shape[0]:
+            raise ValueError(f"incumbent: index {incumbent} outside the {X.shape[0]} observations")
+        return BOState(rng=data["rng"], design=arr("design", 2), X=X, y=y, theta=arr("theta", 1, optional=True),
+                       incumbent=incumbent, pending=arr("pending", 2, optional=True),
+                       tr=None if data.get("tr") is None else [float(v) for v in data["tr"]])
+
+    # --- the surrogate
+    @staticmethod
+    def _rng(state: BOState) -> np.random.Generator:
+        rng = np.random.Generator(np.random.PCG64())
+        rng.bit_generator.state = state.rng
+        return rng
+
+    def _kernel(self, d: int):
+        noise = ("fixed", JITTER) if self.config.noise == "none" else ((JITTER, self.config.noise_max), 1e-2)
+        return (ConstantKernel(1.0, (1e-2, 1e2)) * Matern(length_scale=np.full(d, 0.3), length_scale_bounds=(self.config.length_min, 1e1), nu=2.5)
+                + WhiteKernel(noise_level=noise[1], noise_level_bounds=noise[0]))
+
+    def _fit(self, state: BOState, rng: np.random.Generator) -> GaussianProcessRegressor:
+        """The GP on the observations, its hyper-parameters fitted afresh by maximum likelihood
+        (restarts drawn from ``rng``)."""
+        gp = GaussianProcessRegressor(self._kernel(state.X.shape[1]), alpha=1e-10, n_restarts_optimizer=self.config.restarts,
+                                      random_state=np.random.RandomState(int(rng.integers(2**31 - 1))))
+        with warnings.catch_warnings(), threadpool_limits(1):  # a length scale at its bound is information, not an error
+            warnings.simplefilter("ignore", ConvergenceWarning)
+            return gp.fit(state.X, self._transform(state.y))
+
+    def _transform(self, y: np.ndarray) -> np.ndarray:
+        """Rewards → the GP's targets: the tail below the median compressed logarithmically
+        (scale: the median absolute deviation), then standardised."""
+        z = y.astype(float).copy()
+        if self.config.warp == "log-below-median" and z.size > 2:
+            med = float(np.median(z))
+            s = 1.4826 * float(np.median(np.abs(z - med))) or float(np.std(z)) or 1.0
+            low = z < med
+            z[low] = med - s * np.log1p((med - z[low]) / s)
+        sd = float(z.std())
+        return (z - z.mean()) / (sd if sd > 0 else 1.0)
+
+    def _posterior(self, state: BOState) -> "_Posterior":
+        """The GP posterior at the state's hyper-parameters (theta: log signal variance, log
+        length scales, then log noise variance unless it is held)."""
+        d = state.X.shape[1]
+        noise = JITTER if self.config.noise == "none" else float(np.exp(state.theta[1 + d]))
+        return _Posterior(state.X, self._transform(state.y), float(np.exp(state.theta[0])), np.exp(state.theta[1:1 + d]), noise)
+
+    # --- the acquisition
+    def _propose(self, state: BOState, k: int, fixed: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """``k`` points by the Kriging believer, after the design points ``fixed`` of this batch."""
+        if state.theta is None:  # no data yet (an initial design smaller than a batch): more of the box
+            return rng.random((k, self._u0.size))
+        post = self._posterior(state)
+        best = float(np.max(post.mean(state.X)))
+        box = self._region(state)
+        out: list[np.ndarray] = []
+        with threadpool_limits(1):  # BLAS threads cost more than they save on matrices of a few hundred
+            for j in range(fixed.shape[0] + k):
+                u = fixed[j] if j < fixed.shape[0] else self._maximise(post, best, rng, box)
+                if j >= fixed.shape[0]:
+                    out.append(u)
+                m = float(post.mean(u[None])[0])
+                post = post.believe(u, m)  # the mean stays, the variance at u shrinks to the noise
+                best = max(best, m)
+        return np.array(out)
+
+    def _acquisition(self, post: "_Posterior", best: float, U: np.ndarray) -> np.ndarray:
+        """Log EI (or UCB) of the latent reward at U (m, d), standardised units."""
+        m, s = post.predict(U)
+        if self.config.acquisition == "ucb":
+            return m + self.config.beta * s
+        return _log_h((m - best - self.config.xi) / s) + np.log(s)
+
+    def _region(self, state: BOState) -> tuple[np.ndarray, np.ndarray]:
+        """Where the acquisition is maximised: the unit cube, or the trust region around the
+        incumbent, its sides in proportion to the length scales (geometric mean: the side length)."""
+        d = self._u0.size
+        if state.tr is None or state.tr[0] >= TR_MAX:
+            return np.zeros(d), np.ones(d)
+        ls = np.exp(state.theta[1:1 + d])
+        w = ls / np.exp(np.mean(np.log(ls)))
+        c = state.X[state.incumbent]
+        return np.clip(c - state.tr[0] * w / 2, 0.0, 1.0), np.clip(c + state.tr[0] * w / 2, 0.0, 1.0)
+
+    def _maximise(self, post: "_Posterior", best: float, rng: np.random.Generator,
+                  box: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+        """Random candidates in ``box`` (half uniform, half around the five best points there),
+        the best few polished by L-BFGS-B."""
+        c = self.config
+        d = self._u0.size
+        lo, hi = box
+        inside = np.all((post.X >= lo) & (post.X <= hi), axis=1)
+        pool = post.X[inside] if inside.any() else post.X
+        top = pool[np.argsort(-post.mean(pool), kind="stable")[:5]]
+        n_near = c.candidates // 2
+        near = np.clip(top[rng.integers(0, top.shape[0], n_near)] + 0.05 * (hi - lo) * rng.standard_normal((n_near, d)), lo, hi)
+        U = np.vstack([lo + rng.random((c.candidates - n_near, d)) * (hi - lo), near])
+        a = self._acquisition(post, best, U)
+        order = np.argsort(-a, kind="stable")
+        bu, ba = U[order[0]], float(a[order[0]])
+        for i in order[:c.local_starts]:
+            res = minimize(lambda u: -float(self._acquisition(post, best, u[None])[0]), U[i], method="L-BFGS-B",
+                           bounds=list(zip(lo, hi)), options={"maxiter": 30})
+            if np.isfinite(res.fun) and -res.fun > ba:
+                bu, ba = np.clip(res.x, lo, hi), -float(res.fun)
+        return bu
+
+
+class _Posterior:
+    """A GP posterior with a Matérn-5/2 ARD kernel at fixed hyper-parameters (scikit-learn's
+    kernel, evaluated here: its ``predict`` costs ~0.2 ms a call in input checks, and the
+    acquisition's maximisation makes thousands of calls)."""
+
+    def __init__(self, X: np.ndarray, z: np.ndarray, signal: float, lengths: np.ndarray, noise: float):
+        self.X, self.z, self.signal, self.lengths, self.noise = X, z, signal, lengths, noise
+        K = self._k(X, X) + (noise + 1e-10) * np.eye(X.shape[0])
+        self.L = cholesky(K, lower=True)
+        self.alpha = cho_solve((self.L, True), z)
+
+    def _k(self, A: np.ndarray, B: np.ndarray) -> np.ndarray:
+        diff = (A[:, None, :] - B[None, :, :]) / self.lengths
+        r = math.sqrt(5.0) * np.sqrt(np.sum(diff * diff, axis=-1))
+        return self.signal * (1.0 + r + r * r / 3.0) * np.exp(-r)
+
+    def mean(self, U: np.ndarray) -> np.ndarray:
+        return self._k(U, self.X) @ self.alpha
+
+    def predict(self, U: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(mean, standard deviation of the latent function) at U (m, d)."""
+        Ks = self._k(U, self.X)
+        v = solve_triangular(self.L, Ks.T, lower=True)
+        var = self.signal - np.sum(v * v, axis=0)
+        return Ks @ self.alpha, np.sqrt(np.maximum(var, 1e-18))
+
+    def believe(self, u: np.ndarray, value: float) -> "_Posterior":
+        """The posterior with u observed at ``value`` (the Kriging believer's fantasy)."""
+        return _Posterior(np.vstack([self.X, u[None]]), np.append(self.z, value), self.signal, self.lengths, self.noise)
+
+
+def _log_h(z: np.ndarray) -> np.ndarray:
+    """log(φ(z) + z Φ(z)), the expected improvement of a unit Gaussian over z, without underflow:
+    directly for z > −1, else through the scaled complementary error function (Mills ratio)."""
+    z = np.asarray(z, dtype=float)
+    out = np.empty_like(z)
+    hi = z > -1.0
+    zh = z[hi]
+    out[hi] = np.log(np.exp(-0.5 * zh**2 - _LOG_SQRT_2PI) + zh * np.exp(log_ndtr(zh)))
+    zl = z[~hi]
+    # φ(z)(1 + z Φ(z)/φ(z)), Φ(z)/φ(z) = √(π/2) erfcx(−z/√2); the bracket stays in (0, 1)
+    bracket = 1.0 + zl * math.sqrt(math.pi / 2.0) * erfcx(-zl / math.sqrt(2.0))
+    out[~hi] = -0.5 * zl**2 - _LOG_SQRT_2PI + np.log(np.maximum(bracket, 1e-300))
+    return out

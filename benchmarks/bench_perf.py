@@ -84,15 +84,51 @@ def _per_step(robot, ctrl, batch: int) -> float:
     return best / (batch * 5500)
 
 
+def _rhs_seconds(robot_name: str, n: int = 1_000_000) -> float:
+    """Seconds per right-hand side (``physics.kernel.accel``: kinematics, mass matrix, fluid
+    wrenches, coils, Cholesky solve) at a generic state, called from compiled code."""
+    import numba as nb
+
+    from mubot.physics.kernel import accel, scratch
+    from mubot.physics.model import build_model
+
+    P = build_model(load_robot(robot_name)).packed()
+    N = P.shape[1]
+    rng = np.random.default_rng(0)
+    q = np.concatenate([[0.0, 0.0], 0.1 * rng.standard_normal(N)])
+    qd = np.concatenate([[0.1, 0.01], 0.5 * rng.standard_normal(N)])
+    V, qdd, cur = np.full(N - 1, 5.0), np.zeros(N + 2), np.zeros(N - 1)
+    W, M = scratch(N)
+
+    @nb.njit
+    def loop(n, P, q, qd, V, qdd, cur, W, M):
+        s = 0.0
+        for _ in range(n):
+            q[2] += 1e-12  # a new state each call: nothing hoisted out of the loop
+            accel(P, q, qd, V, qdd, cur, W, M)
+            s += qdd[0]
+        return s
+
+    loop(10, P, q, qd, V, qdd, cur, W, M)
+    best = np.inf
+    for _ in range(3):
+        t0 = time.perf_counter()
+        loop(n, P, q, qd, V, qdd, cur, W, M)
+        best = min(best, time.perf_counter() - t0)
+    return best / n
+
+
 def _profile(tmp: str, warm_train: float, cold_train: float) -> list[dict]:
     B = 16
     r5 = load_robot("mubot-5")
+    rows = [dict(what=f"profile: one right-hand side (accel), {name}, compiled loop", value=_rhs_seconds(name) * 1e9, unit=" ns",
+                 target="-") for name in ("mubot-5", "mubot-9")]
     spec = cpg_controller_from_spec("thesis-table-4-1", 4)[1]
     cpg = cpg_controller_from_spec("thesis-table-4-1", 4, np.repeat(spec.space.defaults()[None], B, 0))[0]
     cases = [("physics alone (sine 2 V, below the stops)", sine(np.full(B, 2.0), np.linspace(2.0, 4.0, B), 0.8)),
              ("with stop events (sine 10 V, bench_sim's gait)", sine(np.full(B, 10.0), np.linspace(2.0, 4.0, B), 0.8)),
              ("trial 1's in-loop CPG (Table 4-1, its kinks cut)", cpg)]
-    rows, costs = [], []
+    costs = []
     for what, ctrl in cases:
         costs.append(_per_step(r5, ctrl, B))
         rows.append(dict(what=f"profile: one mubot-5 rollout-step, one thread, {what}", value=costs[-1] * 1e6, unit=" us",

@@ -29,7 +29,7 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
-from sample_efficiency import BEST_KNOWN, median_hits, rollouts_to, run_curve  # noqa: E402
+from sample_efficiency import BEST_KNOWN, cache_tag, median_hits, rollouts_to, run_curve, value_at  # noqa: E402
 
 OUT = Path(__file__).resolve().parent / "out" / "sample_efficiency"
 SEEDS = (0, 1, 2, 3, 4)
@@ -55,7 +55,7 @@ def _job(args: tuple) -> dict:
     method, trial, noise, seed, budget, fresh = args
     suffix, sets = METHODS[method]
     preset, sets = PRESETS.get((TRIALS[trial], method), (TRIALS[trial] + suffix, sets))
-    path = OUT / f"{method}_{preset}_n{int(noise * 100):02d}_s{seed}_b{budget}.json"
+    path = OUT / f"{method}_{preset}_{cache_tag(noise)}_s{seed}_b{budget}.json"
     if path.is_file() and not fresh:
         return json.loads(path.read_text())
     curve = run_curve(preset, ["sim.threads=1", *sets], seed, budget, noise, BEST_KNOWN[TRIALS[trial]])
@@ -82,32 +82,26 @@ def run(quick: bool = False, n_jobs: int = 1, fresh: bool = False, trials=None, 
     return [_job(j) for j in todo]
 
 
-def _at(run: dict, key: str, n: int) -> float:
-    """``run[key]`` after the last batch that ended within ``n`` rollouts."""
-    i = int(np.searchsorted(run["rollouts"], n, side="right")) - 1
-    return float(run[key][i]) if i >= 0 else float("nan")
-
-
 def table(rows: list[dict]) -> str:
     groups: dict[tuple, list[dict]] = {}
     for r in rows:
         groups.setdefault((r["trial"], r["method"], r["noise"]), []).append(r)
     budget = max(r["budget"] for r in rows)
     head = (f"{'trial':<17} {'method':<7} {'noise':>5} {'answer to 50%':>14} {'answer to 80%':>14} {'answer to 90%':>14} "
-            f"{'best to 80%':>12} {'best to 90%':>12} {'answer @150':>20} {f'answer @{budget}':>20} {f'best @{budget}':>20} {'s/batch':>8}")
+            f"{'best to 80%':>12} {'best to 90%':>12} {f'answer @{min(150, budget)}':>20} {f'answer @{budget}':>20} {f'best @{budget}':>20} {'s/batch':>8}")
     out = [head]
     for (trial, method, noise), runs in groups.items():
         ref = BEST_KNOWN[TRIALS[trial]]
         curves = [{k: np.asarray(v) for k, v in r.items() if isinstance(v, list)} for r in runs]
-        cells = [median_hits([rollouts_to(c, key, f * ref) for c in curves]) for key, f in
+        cells = [median_hits([rollouts_to(c, key, f * ref, budget) for c in curves]) for key, f in
                  (("rec", 0.5), ("rec", 0.8), ("rec", 0.9), ("best", 0.8), ("best", 0.9))]
 
         def share(key: str, n: int) -> str:
-            v = np.array([_at(c, key, n) for c in curves]) / ref
+            v = np.array([value_at(c, key, n) for c in curves]) / ref
             return f"{np.median(v):.0%} ({v.min():.0%}–{v.max():.0%})"
 
         out.append(f"{trial:<17} {method:<7} {noise:>5.0%} " + " ".join(f"{c:>14}" for c in cells[:3]) + " "
-                   + " ".join(f"{c:>12}" for c in cells[3:]) + f" {share('rec', 150):>20} {share('rec', budget):>20} "
+                   + " ".join(f"{c:>12}" for c in cells[3:]) + f" {share('rec', min(150, budget)):>20} {share('rec', budget):>20} "
                    f"{share('best', budget):>20} {np.median([np.mean(r['ask_s']) for r in runs]):>8.2f}")
     out.append(f"(rollouts: median over {len(next(iter(groups.values())))} seeds, a miss counting as never, and how many "
                f"seeds got there within {budget} rollouts; 'answer': the optimiser's mean re-simulated without noise, "

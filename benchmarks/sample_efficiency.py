@@ -59,10 +59,22 @@ def run_curve(preset: str, sets: list[str], seed: int, budget: int, noise: float
     return {k: np.asarray(v) for k, v in out.items()}
 
 
-def rollouts_to(curve: dict, key: str, target: float) -> float | None:
-    """Rollouts before ``curve[key]`` first reached ``target`` (None if it never did)."""
-    hit = np.nonzero(curve[key] >= target)[0]
+def rollouts_to(curve: dict, key: str, target: float, budget: float = np.inf) -> float | None:
+    """Rollouts before ``curve[key]`` first reached ``target`` within ``budget`` rollouts (None
+    if it did not: a mark first reached in a batch that ends past the budget counts as missed)."""
+    hit = np.nonzero((curve[key] >= target) & (curve["rollouts"] <= budget))[0]
     return float(curve["rollouts"][hit[0]]) if hit.size else None
+
+
+def value_at(curve: dict, key: str, n: float) -> float:
+    """``curve[key]`` after the last batch that ended within ``n`` rollouts (NaN before the first)."""
+    i = int(np.searchsorted(curve["rollouts"], n, side="right")) - 1
+    return float(curve[key][i]) if i >= 0 else float("nan")
+
+
+def cache_tag(noise: float) -> str:
+    """A noise level in a cache file's name: whole per mille, so 0.05 and 0.057 do not share a file."""
+    return f"n{round(noise * 1000):03d}"
 
 
 def median_hits(values: list[float | None]) -> str:

@@ -202,3 +202,47 @@ def test_warm_start_from_a_simulated_run(tmp_path, capsys):
     lo = np.maximum(cfg.space.lower(), X[0] - 2.0 * sigma)
     hi = np.minimum(cfg.space.upper(), X[0] + 2.0 * sigma)
     assert np.all(X >= lo * (1 - 1e-12)) and np.all(X <= hi * (1 + 1e-12))
+
+
+def test_trust_region_from_the_first_batch_resumes_through_the_run_files():
+    """initial <= rollouts: the region's first bar is the first batch's best (finite), so later
+    batches can succeed and the state survives the run directory's JSON writer."""
+    from mubot.plain import plain
+
+    opt = _make({"rollouts": 3, "initial": 3, "trust_region": True})
+    f = lambda X: quadratic(X) + 0.01 * np.sin(40 * X[:, 0])  # noqa: E731
+    a, Xa = _run(opt, f, 6)
+    assert all(math.isfinite(v) for v in a.tr)
+    st = opt.init(0)
+    for k in range(6):
+        if k == 3:
+            st = opt.state_from_dict(json.loads(json.dumps(plain(opt.state_to_dict(st)), allow_nan=False)))
+        st, X = opt.ask(st)
+        np.testing.assert_array_equal(X, Xa[3 * k:3 * k + 3])
+        st, _ = opt.tell(st, f(X))
+    assert st.tr == a.tr
+
+
+def test_the_start_is_asked_exactly_not_its_round_trip():
+    # 0.1 on a log axis [0.05, 1] does not survive exp(log(.)) to the last bit
+    opt = _make({"rollouts": 2, "initial": 3}, d=2, lo=[0.05, 0.0], hi=[1.0, 1.0], mu0=[0.1, 0.3])
+    assert opt.log.tolist() == [True, False]
+    st, X = opt.ask(opt.init(0))
+    assert X[0].tolist() == [0.1, 0.3]
+    st, _ = opt.tell(st, np.array([1.0, 0.0]))  # the start is the best: the incumbent, exactly
+    assert opt.mean(st).tolist() == [0.1, 0.3]
+
+
+@pytest.mark.parametrize("name", ["pgpe", "cmaes", "random", "bo"])
+def test_whole_number_floats_are_integers(name):
+    _, cfg = optimizer_config({"name": name, "rollouts": 4.0})
+    assert type(cfg.popsize) is int and cfg.popsize == 4
+
+
+def test_bad_means_and_empty_warm_boxes_are_one_line_errors():
+    name, cfg = optimizer_config({"name": "bo"})
+    with pytest.raises(ConfigError, match=r"parameter 1: initial mean outside the bounds \(got nan\)"):
+        build_optimizer(name, cfg, np.array([0.5, np.nan]), np.ones(2), np.zeros(2), np.ones(2))
+    name, cfg = optimizer_config({"name": "bo", "prior": "mean"})
+    with pytest.raises(ConfigError, match="parameter 0: the warm start's box .* is empty"):
+        build_optimizer(name, cfg, np.array([1.0, 0.5]), np.array([1e-17, 0.1]), np.zeros(2), np.ones(2) * 2)

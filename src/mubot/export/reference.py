@@ -80,7 +80,7 @@ def held_rollout(net: MatsuokaNetwork, dt: float, ticks: int, step_s: float, joi
     period k; the voltages clipped at ±``voltage_limit`` (V)."""
     check_number(dt, "dt", minimum=0.0, strict_min=True)
     check_number(step_s, "step_s", minimum=0.0, strict_min=True)
-    check_int(ticks, "ticks", minimum=0)
+    ticks = check_int(ticks, "ticks", minimum=0)
     nj = net.n_outputs
     phi_all = np.zeros((ticks, max(nj, 1))) if joint_angles is None else np.asarray(joint_angles, dtype=float)
     if phi_all.shape != (ticks, max(nj, 1)):

@@ -90,8 +90,8 @@ class BOConfig:
     local_starts: int = 4  # of which the best are polished by L-BFGS-B
 
     def __post_init__(self) -> None:
-        check_int(self.popsize, "optimizer.rollouts", minimum=1)
-        check_int(self.initial, "optimizer.initial", minimum=2)
+        object.__setattr__(self, "popsize", check_int(self.popsize, "optimizer.rollouts", minimum=1))  # 5.0 -> 5
+        object.__setattr__(self, "initial", check_int(self.initial, "optimizer.initial", minimum=2))  # 5.0 -> 5
         check_choice(self.acquisition, "optimizer.acquisition", ACQUISITIONS)
         check_number(self.xi, "optimizer.xi", minimum=0.0)
         check_number(self.beta, "optimizer.beta", minimum=0.0)
@@ -104,9 +104,9 @@ class BOConfig:
         check_bool(self.include_mean, "optimizer.include_mean")
         check_bool(self.log_inputs, "optimizer.log_inputs")
         check_bool(self.trust_region, "optimizer.trust_region")
-        check_int(self.restarts, "optimizer.restarts", minimum=0, maximum=50)
-        check_int(self.candidates, "optimizer.candidates", minimum=16)
-        check_int(self.local_starts, "optimizer.local_starts", minimum=0, maximum=self.candidates)
+        object.__setattr__(self, "restarts", check_int(self.restarts, "optimizer.restarts", minimum=0, maximum=50))  # 5.0 -> 5
+        object.__setattr__(self, "candidates", check_int(self.candidates, "optimizer.candidates", minimum=16))  # 5.0 -> 5
+        object.__setattr__(self, "local_starts", check_int(self.local_starts, "optimizer.local_starts", minimum=0, maximum=self.candidates))  # 5.0 -> 5
 
     def to_dict(self) -> dict[str, Any]:
         d = {f.name: getattr(self, f.name) for f in fields(self)}
@@ -148,16 +148,16 @@ class BayesOpt:
         self.config = config
         lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
         mu0, sigma0 = np.asarray(mu0, dtype=float), np.asarray(sigma0, dtype=float)
-        if not (np.all(np.isfinite(lower)) and np.all(np.isfinite(upper))):
-            raise ConfigError("optimizer: Bayesian optimisation needs finite bounds on every parameter")
-        if np.any(lower >= upper):
-            raise ConfigError("optimizer: bounds must have lower < upper")
-        if mu0.shape != lower.shape or np.any(mu0 < lower) or np.any(mu0 > upper):
-            raise ConfigError("optimizer: initial mean outside the bounds")
-        if sigma0.shape != lower.shape or np.any(sigma0 <= 0) or not np.all(np.isfinite(sigma0)):
-            raise ConfigError("optimizer: initial sigma must be finite and > 0 for every parameter")
+        if mu0.shape != lower.shape or sigma0.shape != lower.shape or upper.shape != lower.shape:
+            raise ConfigError(f"optimizer: mean, sigma and bounds must have one value per parameter ({lower.size})")
+        _first_bad(~(np.isfinite(lower) & np.isfinite(upper)), "Bayesian optimisation needs finite bounds", lower, upper)
+        _first_bad(lower >= upper, "bounds must have lower < upper", lower, upper)
+        _first_bad(~np.isfinite(mu0) | (mu0 < lower) | (mu0 > upper), "initial mean outside the bounds", mu0)
+        _first_bad(~np.isfinite(sigma0) | (sigma0 <= 0), "initial sigma must be finite and > 0", sigma0)
         if config.prior == "mean":  # the warm start's box: the prior width around the mean, inside the bounds
             lower, upper = np.maximum(lower, mu0 - config.prior_width * sigma0), np.minimum(upper, mu0 + config.prior_width * sigma0)
+            _first_bad(lower >= upper, "the warm start's box (mean +- optimizer.prior_width x sigma, inside the bounds) is empty",
+                       lower, upper)
         # the GP's coordinates: each parameter mapped onto [0, 1], on a log scale where its box is
         # positive and spans a decade or more (time constants: a 5 ms and a 50 ms τ differ as much
         # as 50 ms and 500 ms do)
@@ -201,16 +201,21 @@ class BayesOpt:
             rng = self._rng(state)
             batch.append(self._propose(state, q - take.shape[0], take, rng))
             state.rng = rng.bit_generator.state
+        first = state.X.shape[0] == 0 and self.config.include_mean and state.design.shape[0] == self.config.initial
         state.design = state.design[take.shape[0]:]
         state.pending = np.vstack(batch)
-        return state, self._to_theta(state.pending)
+        theta = self._to_theta(state.pending)
+        if first:  # the start itself, not its round trip through the unit cube (an ulp off on log axes)
+            theta[0] = self._mu0
+        return state, theta
 
     def tell(self, state: BOState, rewards: np.ndarray) -> tuple[BOState, dict[str, float]]:
         r = np.asarray(rewards, dtype=float)
         if state.pending is None:
             raise RuntimeError("optimizer: tell() without a pending ask()")
         if r.shape != (state.pending.shape[0],) or not np.all(np.isfinite(r)):
-            raise ValueError(f"optimizer: expected {state.pending.shape[0]} finite rewards, got {np.shape(rewards)}")
+            raise ValueError(f"optimizer: expected {state.pending.shape[0]} finite rewards, got {np.size(rewards)} "
+                             f"({int(np.sum(~np.isfinite(r)))} not finite)")
         state.X = np.vstack([state.X, state.pending])
         state.y = np.concatenate([state.y, r])
         state.pending = None
@@ -229,6 +234,8 @@ class BayesOpt:
     def _update_region(self, tr: list[float] | None, batch_best: float, before: float) -> list[float]:
         """TuRBO's rule: the side doubles after 3 batches in a row that improved on the best
         reward, halves after max(4, d)/q that did not; a region shrunk below 0.5⁷ reopens whole."""
+        if tr is None and not math.isfinite(before):  # the first batch: the bar to beat, neither success nor failure
+            return [TR_INIT, 0.0, 0.0, batch_best]
         length, succ, fail, best = tr if tr is not None else [TR_INIT, 0.0, 0.0, before]
         if batch_best > best + 1e-3 * abs(best):
             succ, fail, best = succ + 1, 0.0, batch_best
@@ -244,7 +251,9 @@ class BayesOpt:
 
     def mean(self, state: BOState) -> np.ndarray:
         """The incumbent (the observed point of highest posterior mean; mean0 before any data)."""
-        return self._mu0.copy() if state.incumbent < 0 else self._to_theta(state.X[state.incumbent])
+        if state.incumbent < 0 or (state.incumbent == 0 and self.config.include_mean):
+            return self._mu0.copy()  # X[0] is the start: exact, not its round trip
+        return self._to_theta(state.X[state.incumbent])
 
     def std(self, state: BOState) -> np.ndarray:
         """One fitted length scale in parameter units: the extent of the incumbent ± half a length
@@ -414,6 +423,14 @@ class _Posterior:
     def believe(self, u: np.ndarray, value: float) -> "_Posterior":
         """The posterior with u observed at ``value`` (the Kriging believer's fantasy)."""
         return _Posterior(np.vstack([self.X, u[None]]), np.append(self.z, value), self.signal, self.lengths, self.noise)
+
+
+def _first_bad(bad: np.ndarray, what: str, *values: np.ndarray) -> None:
+    """A one-line ConfigError naming the first parameter (by index) where ``bad`` holds."""
+    if np.any(bad):
+        i = int(np.flatnonzero(bad)[0])
+        got = ", ".join(f"{float(v[i])!r}" for v in values)
+        raise ConfigError(f"optimizer: parameter {i}: {what} (got {got})")
 
 
 def _log_h(z: np.ndarray) -> np.ndarray:

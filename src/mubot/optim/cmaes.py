@@ -43,10 +43,10 @@ class CMAESConfig:
     tolfun: float = 1e-11  # pycma's stop on a flat objective (its default)
 
     def __post_init__(self) -> None:
-        check_int(self.popsize, "optimizer.rollouts", minimum=2)
+        object.__setattr__(self, "popsize", check_int(self.popsize, "optimizer.rollouts", minimum=2))  # 5.0 -> 5
         check_number(self.sigma0, "optimizer.sigma0", minimum=0.0, strict_min=True, maximum=1.0)
         check_choice(self.restarts, "optimizer.restarts", RESTARTS)
-        check_int(self.max_restarts, "optimizer.max_restarts", minimum=0)
+        object.__setattr__(self, "max_restarts", check_int(self.max_restarts, "optimizer.max_restarts", minimum=0))  # 5.0 -> 5
         check_number(self.popsize_factor, "optimizer.popsize_factor", minimum=1.0)
         check_number(self.tolfun, "optimizer.tolfun", minimum=0.0)
 

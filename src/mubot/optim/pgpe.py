@@ -69,7 +69,7 @@ class PGPEConfig:
     sigma_init: float | None = None  # initial σ as a fraction of each parameter's bound range (None: the CPG's σ)
 
     def __post_init__(self) -> None:
-        check_int(self.popsize, "optimizer.rollouts", minimum=2)
+        object.__setattr__(self, "popsize", check_int(self.popsize, "optimizer.rollouts", minimum=2))  # 5.0 -> 5
         if self.symmetric and self.popsize % 2:
             raise ConfigError(f"optimizer.rollouts: symmetric sampling needs an even number, got {self.popsize}")
         check_number(self.alpha_mu, "optimizer.alpha_mu", minimum=0.0)

@@ -20,7 +20,7 @@ class RandomConfig:
     popsize: int = 15
 
     def __post_init__(self) -> None:
-        check_int(self.popsize, "optimizer.rollouts", minimum=1)
+        object.__setattr__(self, "popsize", check_int(self.popsize, "optimizer.rollouts", minimum=1))  # 5.0 -> 5
 
     def to_dict(self) -> dict[str, Any]:
         return {"rollouts": self.popsize}

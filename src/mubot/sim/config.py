@@ -34,7 +34,7 @@ class SimConfig:
         check_number(self.dt, "sim.dt_s", minimum=1.0e-6, maximum=0.05)
         check_number(self.record_rate, "sim.record_rate_hz", minimum=0.0, strict_min=True)
         if self.threads is not None:
-            check_int(self.threads, "sim.threads", minimum=1)
+            object.__setattr__(self, "threads", check_int(self.threads, "sim.threads", minimum=1))  # 5.0 -> 5
         if self.steps_per_record is None:
             raise ConfigError(
                 f"sim.record_rate_hz: the record period 1/{self.record_rate:g} s must be a whole number of steps of "

@@ -246,3 +246,27 @@ def test_bad_means_and_empty_warm_boxes_are_one_line_errors():
     name, cfg = optimizer_config({"name": "bo", "prior": "mean"})
     with pytest.raises(ConfigError, match="parameter 0: the warm start's box .* is empty"):
         build_optimizer(name, cfg, np.array([1.0, 0.5]), np.array([1e-17, 0.1]), np.zeros(2), np.ones(2) * 2)
+
+
+def test_std_is_half_a_length_scale_inside_the_box():
+    opt = _make({"rollouts": 4, "initial": 4}, d=2, lo=[-1.0, 0.0], hi=[1.0, 1.0])
+    assert opt.log.tolist() == [False, False]
+    st, X = opt.ask(opt.init(3))
+    np.testing.assert_allclose(opt.std(st), [2 / math.sqrt(12), 1 / math.sqrt(12)])  # before a fit: uniform on the box
+    st, _ = opt.tell(st, quadratic(np.hstack([X, np.zeros((4, 4))])))
+    ls, u = np.exp(st.theta[1:3]), st.X[st.incumbent]
+    half_extent = 0.5 * (np.minimum(u + ls / 2, 1.0) - np.maximum(u - ls / 2, 0.0)) * np.array([2.0, 1.0])
+    np.testing.assert_allclose(opt.std(st), half_extent, rtol=1e-12)
+
+
+def test_a_missing_extra_is_a_one_line_error_naming_it(monkeypatch, tmp_path, capsys):
+    import mubot.optim.bo as bo
+
+    monkeypatch.setattr(bo, "GaussianProcessRegressor", None)  # as where scikit-learn is not installed
+    rc = main(["train", "thesis-trial1-bo", "--episodes", "1", "--out", str(tmp_path / "r"), "--quiet"])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and 'pip install "mubot[bo]"' in err and "\n" not in err
+    assert not (tmp_path / "r").exists()
+    rc = main(["learn", "init", "thesis-trial1-bo", "--out", str(tmp_path / "robot")])
+    assert rc == 2 and 'pip install "mubot[bo]"' in capsys.readouterr().err
+    assert not (tmp_path / "robot").exists()

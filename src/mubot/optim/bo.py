@@ -26,7 +26,7 @@ mean itself (``include_mean``) and a Latin hypercube of the box.
 Determinism and resume: the state holds every observation, the generator's state and the
 fitted kernel hyper-parameters (log values, as scikit-learn keeps them); the GP is refitted
 from those alone, so a checkpoint written as JSON continues bit for bit. ``mean`` is the
-incumbent (the observed point of highest posterior mean), ``std`` the fitted length scales in
+incumbent (the observed point of highest posterior mean), ``std`` half the fitted length scales in
 parameter units (the distance over which the surrogate expects the reward to change).
 """
 
@@ -256,13 +256,15 @@ class BayesOpt:
         return self._to_theta(state.X[state.incumbent])
 
     def std(self, state: BOState) -> np.ndarray:
-        """One fitted length scale in parameter units: the extent of the incumbent ± half a length
-        scale (the box's, at most; before any fit: the box's uniform standard deviation, width/√12)."""
+        """Half a fitted length scale in parameter units: half the extent of the incumbent ± half a
+        length scale, clipped to the box (so a report's μ ± σ band spans one length scale: where the
+        surrogate expects the reward to stay alike); before any fit, the box's uniform standard
+        deviation, width/√12."""
         if state.theta is None:
             return self.scale / math.sqrt(12.0)
         ls = np.exp(state.theta[1:1 + self.scale.size])  # theta: log(signal var), log(length scales), log(noise)
         u = state.X[state.incumbent]
-        return self._to_theta(np.minimum(u + ls / 2, 1.0)) - self._to_theta(np.maximum(u - ls / 2, 0.0))
+        return 0.5 * (self._to_theta(np.minimum(u + ls / 2, 1.0)) - self._to_theta(np.maximum(u - ls / 2, 0.0)))
 
     def state_to_dict(self, state: BOState) -> dict[str, Any]:
         def arr(a):

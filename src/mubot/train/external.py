@@ -35,6 +35,7 @@ def init_external(cfg: TrainConfig, run_dir: str | Path) -> Path:
     d = Path(run_dir)
     if d.exists() and any(d.iterdir()):
         raise ConfigError(f"--out: {d} exists and is not empty")
+    cfg.make_optimizer()  # a refused optimiser (a missing extra, bad bounds) before any file
     with RunLock(d):
         write_atomic(d / "config.toml", cfg.to_toml())
         MetricsLog(d / "metrics.csv", _columns(cfg.space.names)).start()

@@ -214,14 +214,14 @@ def train(cfg: TrainConfig, run_dir: Path, resume: bool = False, progress: Calla
     if evaluator is None and cfg.backend.kind != "local":
         raise ConfigError(f"backend.kind: {cfg.backend.kind!r} needs mubot.cluster.train (or mubot train), "
                           f"not mubot.train.train")
+    opt = cfg.make_optimizer()  # before the lock creates the directory: a refused optimiser leaves nothing
     with RunLock(run_dir):
-        return _train(cfg, run_dir, resume and (run_dir / "checkpoint.json").is_file(), progress, evaluator or evaluate)
+        return _train(cfg, run_dir, resume and (run_dir / "checkpoint.json").is_file(), progress, evaluator or evaluate, opt)
 
 
 def _train(cfg: TrainConfig, run_dir: Path, resume: bool, progress: Callable[[dict], None] | None,
-           evaluator: Evaluator) -> dict:
+           evaluator: Evaluator, opt: Optimizer) -> dict:
     metrics = MetricsLog(run_dir / "metrics.csv", _columns(cfg.space.names))
-    opt = cfg.make_optimizer()
     config_text = cfg.to_toml()
     t_start = time.perf_counter()
     run = _resume(cfg, run_dir, opt, metrics) if resume else _start(cfg, run_dir, opt, metrics, config_text)

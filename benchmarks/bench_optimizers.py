@@ -1,5 +1,6 @@
 """Optimisers on the thesis's two trials: PGPE as the thesis set it, PGPE with this project's
-defaults, CMA-ES (with and without IPOP restarts) and uniform random search, each at 1,005 and
+defaults, CMA-ES (with and without IPOP restarts; on trial 2 also 15 a generation) and uniform
+random search, each at the thesis's budget (trial 1: 1,005 rollouts, trial 2: 830) and at
 10,050 rollouts, over 4 seeds. Run: ``python benchmarks/run.py optimizers`` (about 2 hours on two
 cores; ``--quick``: one seed, the small budget, a few minutes).
 
@@ -22,25 +23,28 @@ from mubot.report.style import new_figure, save
 from mubot.train.config import apply_overrides, load_train_config, resolve
 
 SEEDS = (0, 1, 2, 3)
-BUDGETS = (1005, 10050)
-TRIALS = {"trial 1": "thesis-trial1", "trial 2": "thesis-trial2"}
-#: label → (preset suffix, extra settings)
+#: label → (preset, budgets in rollouts: the thesis's, and 10,050)
+TRIALS = {"trial 1": ("thesis-trial1", (1005, 10050)), "trial 2": ("thesis-trial2", (830, 10050))}
+#: label → (preset suffix, extra settings, the trials it runs on)
 OPTIMIZERS = {
-    "PGPE (thesis)": ("", []),
-    "PGPE (mubot)": ("-pgpe", []),
-    "CMA-ES": ("-cmaes", []),
-    "CMA-ES IPOP": ("-cmaes", ["optimizer.restarts=ipop"]),
-    "random": ("", ["optimizer.name=random"]),
+    "PGPE (thesis)": ("", [], ("trial 1", "trial 2")),
+    "PGPE (mubot)": ("-pgpe", [], ("trial 1", "trial 2")),
+    "CMA-ES": ("-cmaes", [], ("trial 1", "trial 2")),
+    "CMA-ES, 15 a generation": ("-cmaes", ["optimizer.rollouts=15"], ("trial 2",)),  # trial 1's CMA-ES has 15
+    "CMA-ES IPOP": ("-cmaes", ["optimizer.restarts=ipop"], ("trial 1", "trial 2")),
+    "random": ("", ["optimizer.name=random"], ("trial 1", "trial 2")),
 }
 OUT = Path(__file__).resolve().parent / "out"
 
 
 def run(quick: bool = False) -> list[dict]:
     rows = []
-    for trial, preset in TRIALS.items():
-        for label, (suffix, sets) in OPTIMIZERS.items():
+    for trial, (preset, budgets) in TRIALS.items():
+        for label, (suffix, sets, on) in OPTIMIZERS.items():
+            if trial not in on:
+                continue
             per_episode = resolve(apply_overrides(load_train_config(preset + suffix), sets)).optimizer.popsize
-            for budget in BUDGETS[:1] if quick else BUDGETS:
+            for budget in budgets[:1] if quick else budgets:
                 episodes = budget // per_episode
                 runs = []
                 for seed in SEEDS[:1] if quick else SEEDS:

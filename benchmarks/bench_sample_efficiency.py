@@ -1,5 +1,6 @@
 """Sample efficiency for the physical robot's budget: Bayesian optimisation against CMA-ES, PGPE
-and random search on the thesis's two trials, 200 rollouts a run, 5 seeds, with and without
+and random search on the thesis's two trials and on trial 1 with the travelling-wave CPG, 200
+rollouts a run, 5 seeds, with and without
 measurement noise (5 % and 10 % of the best known reward, Gaussian, on every rollout).
 
 Per trial, optimiser and noise level: the median rollouts before the optimiser's answer (its
@@ -12,8 +13,8 @@ shown only when most seeds got there).
 
 Run: ``python benchmarks/bench_sample_efficiency.py [--quick] [--jobs N]`` (each run is cached
 in ``benchmarks/out/sample_efficiency/``: a rerun prints the table at once; ``--fresh`` reruns),
-or ``python benchmarks/run.py sample-efficiency``. Full: 120 runs; BO's are the slow ones (about
-a minute each on one core), the others seconds.
+or ``python benchmarks/run.py sample-efficiency``. Full: 180 runs; BO's are the slow ones (about
+half a minute each on one core), the others seconds (about 25 minutes with ``--jobs 2``).
 """
 
 from __future__ import annotations

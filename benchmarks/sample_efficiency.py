@@ -18,11 +18,12 @@ from mubot.train.loop import evaluate
 
 #: best known rewards (noise-free), and how they were found. The thesis's CPG: CMA-ES with IPOP
 #: restarts at 10x the budget (``mubot train thesis-trialN-cmaes --set optimizer.restarts=ipop
-#: --episodes 670|830``), the highest final mean or rollout of any seed (trial 1: 0.288 m/s;
-#: trial 2: 0.249 m/s without drift). The travelling-wave CPG: the best gait known on this body
-#: in any parameter space, the refined best sine wave (15 V, 8.75 Hz, 1.31 rad: 0.367 m/s,
-#: ``python benchmarks/run.py gaits``), so its 90 % mark is stricter than the thesis CPG's.
-BEST_KNOWN = {"thesis-trial1": 2.8834, "wave-trial1": 3.670, "thesis-trial2": 24.96}
+#: --episodes 670|2010``: 10,050 rollouts), the highest final mean or rollout of its seeds
+#: (trial 1: 0.288 m/s, seed 0; trial 2: 0.249 m/s without drift). The travelling-wave CPG: the
+#: best gait known on this body in any parameter space, the final mean of ``mubot train
+#: wave-trial1 --seed 3`` (0.3707 m/s, above the refined best sine wave's 0.367), so its 90 %
+#: mark is stricter than the thesis CPG's.
+BEST_KNOWN = {"thesis-trial1": 2.8834, "wave-trial1": 3.707, "thesis-trial2": 24.96}
 
 
 def run_curve(preset: str, sets: list[str], seed: int, budget: int, noise: float = 0.0, ref: float = 1.0) -> dict:

@@ -11,7 +11,7 @@ HELP = {
     "robots": "list the robot presets with their key dimensions",
     "simulate": "simulate a robot under a sine wave, a voltage file or a CPG; print summary metrics",
     "cpg": "integrate a Matsuoka CPG alone; print frequency, amplitudes and phase lags",
-    "train": "learn CPG parameters (PGPE, CMA-ES, random search; see mubot train --help for the presets); write a run directory",
+    "train": "learn CPG parameters (PGPE, CMA-ES, Bayesian optimisation, random search); write a run directory",
     "report": "figures and a self-contained HTML report of a training run",
     "animate": "animate the robot swimming (GIF, or MP4 with ffmpeg)",
     "calibrate": "fit a robot's physical parameters (drag, friction, joint damping, ...) to measured gaits",

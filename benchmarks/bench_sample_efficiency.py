@@ -30,7 +30,7 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
-from sample_efficiency import BEST_KNOWN, cache_tag, median_hits, rollouts_to, run_curve, value_at  # noqa: E402
+from sample_efficiency import BEST_KNOWN, cache_tag, curve_of, median_hits, rollouts_to, run_curve, value_at  # noqa: E402
 
 OUT = Path(__file__).resolve().parent / "out" / "sample_efficiency"
 SEEDS = (0, 1, 2, 3, 4)
@@ -93,7 +93,7 @@ def table(rows: list[dict]) -> str:
     out = [head]
     for (trial, method, noise), runs in groups.items():
         ref = BEST_KNOWN[TRIALS[trial]]
-        curves = [{k: np.asarray(v) for k, v in r.items() if isinstance(v, list)} for r in runs]
+        curves = [curve_of(r) for r in runs]
         cells = [median_hits([rollouts_to(c, key, f * ref, budget) for c in curves]) for key, f in
                  (("rec", 0.5), ("rec", 0.8), ("rec", 0.9), ("best", 0.8), ("best", 0.9))]
 

@@ -31,7 +31,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 from mubot.train.config import apply_overrides, load_train_config, resolve  # noqa: E402
 from mubot.train.loop import evaluate  # noqa: E402
-from sample_efficiency import cache_tag, median_hits, rollouts_to, run_curve, value_at  # noqa: E402
+from sample_efficiency import cache_tag, curve_of, median_hits, rollouts_to, run_curve, value_at  # noqa: E402
 
 OUT = Path(__file__).resolve().parent / "out" / "warm_start"
 SEEDS = (0, 1, 2, 3, 4)
@@ -80,11 +80,7 @@ def run(quick: bool = False, n_jobs: int = 1, fresh: bool = False, noises=None, 
 
 
 def _hits(runs: list[dict], key: str, target: float) -> list[float | None]:
-    return [rollouts_to(_curve(r), key, target, r["budget"]) for r in runs]
-
-
-def _curve(run: dict) -> dict:
-    return {k: np.asarray(v) for k, v in run.items() if isinstance(v, list)}
+    return [rollouts_to(curve_of(r), key, target, r["budget"]) for r in runs]
 
 
 def table(rows: list[dict]) -> str:
@@ -95,8 +91,8 @@ def table(rows: list[dict]) -> str:
            f"{'answer @ 50':>12} {'answer @ budget':>16}"]
     for (method, noise), runs in groups.items():
         cells = [median_hits(_hits(runs, key, f * REAL_BEST_KNOWN)) for key in ("rec", "best") for f in (0.8, 0.9)]
-        at50 = np.median([value_at(_curve(r), "rec", 50) for r in runs]) / REAL_BEST_KNOWN
-        final = np.median([value_at(_curve(r), "rec", r["budget"]) for r in runs]) / REAL_BEST_KNOWN
+        at50 = np.median([value_at(curve_of(r), "rec", 50) for r in runs]) / REAL_BEST_KNOWN
+        final = np.median([value_at(curve_of(r), "rec", r["budget"]) for r in runs]) / REAL_BEST_KNOWN
         out.append(f"{method:<12} {noise:>5.0%} {cells[0]:>14} {cells[1]:>14} {cells[2]:>12} {cells[3]:>12} {at50:>12.0%} {final:>16.0%}")
     out.append(f"(real robot: mubot-5 with {', '.join(s.removeprefix('robot.hydrodynamics.') for s in REAL)}; its best known reward "
                f"{REAL_BEST_KNOWN:.4g}; the simulated optimum scores {_sim_optimum_on_real():.4g} there before any rollout; "

@@ -60,6 +60,11 @@ def run_curve(preset: str, sets: list[str], seed: int, budget: int, noise: float
     return {k: np.asarray(v) for k, v in out.items()}
 
 
+def curve_of(run: dict) -> dict:
+    """A cached run (JSON lists) as the arrays of :func:`run_curve`."""
+    return {k: np.asarray(v) for k, v in run.items() if isinstance(v, list)}
+
+
 def rollouts_to(curve: dict, key: str, target: float, budget: float = np.inf) -> float | None:
     """Rollouts before ``curve[key]`` first reached ``target`` within ``budget`` rollouts (None
     if it did not: a mark first reached in a batch that ends past the budget counts as missed)."""

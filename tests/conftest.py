@@ -1,6 +1,8 @@
-"""Shared fixtures: robots with verification-friendly settings."""
+"""Shared fixtures: robots with verification-friendly settings, and an optimiser driver."""
 
 from __future__ import annotations
+
+import json
 
 import numpy as np
 import pytest
@@ -23,6 +25,20 @@ def lossless(robot, stops: bool = False):
     """``robot`` without back-EMF and, unless ``stops``, without joint stops: with RIGID or IDEAL
     only conservative forces and the commanded torques act."""
     return load_robot(robot).with_joints(actuator={"back_emf": False}, stops="hard" if stops else "none")
+
+
+def run_optimizer(opt, f, rounds: int, seed: int = 0, checkpoint_at: int | None = None):
+    """(final state, every asked point) of ``rounds`` ask/tell rounds of ``opt`` maximising ``f``;
+    at round ``checkpoint_at`` the state goes through JSON and back, as a checkpoint does."""
+    st = opt.init(seed)
+    seen = []
+    for k in range(rounds):
+        if k == checkpoint_at:
+            st = opt.state_from_dict(json.loads(json.dumps(opt.state_to_dict(st))))
+        st, X = opt.ask(st)
+        seen.append(X)
+        st, _ = opt.tell(st, f(X))
+    return st, np.concatenate(seen)
 
 
 @pytest.fixture

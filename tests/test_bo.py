@@ -16,6 +16,8 @@ from mubot.cli.main import main  # noqa: E402
 from mubot.errors import ConfigError  # noqa: E402
 from mubot.optim import build_optimizer, optimizer_config  # noqa: E402
 
+from .conftest import run_optimizer  # noqa: E402
+
 #: small acquisition settings: the tests measure behaviour, not the last digit of an optimum
 FAST = {"candidates": 256, "local_starts": 2, "restarts": 1}
 
@@ -27,16 +29,6 @@ def _make(table, d=6, lo=0.0, hi=1.0, mu0=None, sigma0=0.2):
     return build_optimizer(name, cfg, mu0, np.full(d, sigma0), lo, hi)
 
 
-def _run(opt, f, rounds, seed=0, checkpoint_at=None):
-    st = opt.init(seed)
-    seen = []
-    for k in range(rounds):
-        if k == checkpoint_at:
-            st = opt.state_from_dict(json.loads(json.dumps(opt.state_to_dict(st))))
-        st, X = opt.ask(st)
-        seen.append(X)
-        st, _ = opt.tell(st, f(X))
-    return st, np.concatenate(seen)
 
 
 CENTRE = np.array([0.2, 0.35, 0.5, 0.65, 0.8, 0.3])
@@ -56,14 +48,14 @@ def branin(X):
 
 def test_quadratic_in_6d_reaches_its_optimum_within_60_evaluations():
     opt = _make({"rollouts": 5, "noise": "none"})
-    st, X = _run(opt, quadratic, 12)
+    st, X = run_optimizer(opt, quadratic, 12)
     assert X.shape == (60, 6) and np.all(X >= 0.0) and np.all(X <= 1.0)
     assert quadratic(opt.mean(st)[None])[0] > -0.01  # the start (the box's centre) scores −0.36
 
 
 def test_branin_reaches_its_optimum_within_40_evaluations():
     opt = _make({"rollouts": 4, "initial": 8, "noise": "none"}, d=2, lo=[-5.0, 0.0], hi=[10.0, 15.0])
-    st, X = _run(opt, branin, 10)
+    st, X = run_optimizer(opt, branin, 10)
     assert np.all(X[:, 0] >= -5) and np.all(X[:, 0] <= 10) and np.all(X[:, 1] >= 0) and np.all(X[:, 1] <= 15)
     assert branin(opt.mean(st)[None])[0] > -0.397887 - 0.05
 
@@ -71,7 +63,7 @@ def test_branin_reaches_its_optimum_within_40_evaluations():
 def test_noisy_quadratic_incumbent_is_the_posterior_best_not_the_luckiest_rollout():
     rng = np.random.default_rng(1)
     opt = _make({"rollouts": 5})
-    st, _ = _run(opt, lambda X: quadratic(X) + 0.05 * rng.standard_normal(X.shape[0]), 12)
+    st, _ = run_optimizer(opt, lambda X: quadratic(X) + 0.05 * rng.standard_normal(X.shape[0]), 12)
     assert quadratic(opt.mean(st)[None])[0] > -0.05
     st, X = opt.ask(st)
     _, info = opt.tell(st, quadratic(X) + 0.05 * rng.standard_normal(5))
@@ -82,7 +74,7 @@ def test_optimum_on_a_bound_and_the_log_scale():
     # maximum at the upper corner; parameter 0 spans two decades, so it is searched on a log scale
     opt = _make({"rollouts": 5}, d=3, lo=[0.01, 0.0, 0.0], hi=[1.0, 1.0, 1.0])
     assert opt.log.tolist() == [True, False, False]
-    st, X = _run(opt, lambda X: np.log(X[:, 0]) + X[:, 1] + X[:, 2], 8)
+    st, X = run_optimizer(opt, lambda X: np.log(X[:, 0]) + X[:, 1] + X[:, 2], 8)
     assert np.all(X >= [0.01, 0, 0]) and np.all(X <= 1.0)
     assert np.all(opt.mean(st) > 0.95)
 
@@ -90,7 +82,7 @@ def test_optimum_on_a_bound_and_the_log_scale():
 def test_warm_start_box_and_first_point():
     mu0 = np.full(6, 0.3)
     opt = _make({"rollouts": 5, "prior": "mean", "prior_width": 2.0}, mu0=mu0, sigma0=0.05)
-    st, X = _run(opt, quadratic, 3)
+    st, X = run_optimizer(opt, quadratic, 3)
     np.testing.assert_array_equal(X[0], mu0)  # the warm start is the first rollout
     assert np.all(X >= 0.2 - 1e-12) and np.all(X <= 0.4 + 1e-12)  # mean ± 2 sigma0
     assert np.all(opt.std(st) > 0)
@@ -99,12 +91,12 @@ def test_warm_start_box_and_first_point():
 @pytest.mark.parametrize("table", [{}, {"trust_region": True, "acquisition": "ucb"}], ids=["logei", "trust-region-ucb"])
 def test_checkpoint_resumes_bit_for_bit(table):
     opt = _make({"rollouts": 3, "initial": 4, **table})
-    a, Xa = _run(opt, lambda X: quadratic(X) + 0.01 * np.sin(40 * X[:, 0]), 7)
-    b, Xb = _run(opt, lambda X: quadratic(X) + 0.01 * np.sin(40 * X[:, 0]), 7, checkpoint_at=4)
+    a, Xa = run_optimizer(opt, lambda X: quadratic(X) + 0.01 * np.sin(40 * X[:, 0]), 7)
+    b, Xb = run_optimizer(opt, lambda X: quadratic(X) + 0.01 * np.sin(40 * X[:, 0]), 7, checkpoint_at=4)
     assert np.array_equal(Xa, Xb)
     assert np.array_equal(opt.mean(a), opt.mean(b)) and np.array_equal(opt.std(a), opt.std(b))
     assert (a.tr is not None) == bool(table) and a.tr == b.tr
-    c, Xc = _run(opt, quadratic, 7, seed=1)  # another seed: another design
+    c, Xc = run_optimizer(opt, quadratic, 7, seed=1)  # another seed: another design
     assert not np.array_equal(Xa[:4], Xc[:4])
 
 
@@ -211,7 +203,7 @@ def test_trust_region_from_the_first_batch_resumes_through_the_run_files():
 
     opt = _make({"rollouts": 3, "initial": 3, "trust_region": True})
     f = lambda X: quadratic(X) + 0.01 * np.sin(40 * X[:, 0])  # noqa: E731
-    a, Xa = _run(opt, f, 6)
+    a, Xa = run_optimizer(opt, f, 6)
     assert all(math.isfinite(v) for v in a.tr)
     st = opt.init(0)
     for k in range(6):

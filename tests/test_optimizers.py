@@ -3,13 +3,13 @@ a bound), candidates inside the box, and a JSON checkpoint that resumes bit for 
 
 from __future__ import annotations
 
-import json
-
 import numpy as np
 import pytest
 
 from mubot.errors import ConfigError
 from mubot.optim import OPTIMIZERS, build_optimizer, optimizer_config
+
+from .conftest import run_optimizer
 
 
 def _make(table, d=5, lo=-3.0, hi=3.0, mu0=0.0, sigma0=1.0):
@@ -17,16 +17,6 @@ def _make(table, d=5, lo=-3.0, hi=3.0, mu0=0.0, sigma0=1.0):
     return build_optimizer(name, cfg, np.full(d, mu0), np.full(d, sigma0), np.full(d, lo), np.full(d, hi))
 
 
-def _run(opt, f, iters, seed=0, checkpoint_at=None):
-    st = opt.init(seed)
-    seen = []
-    for k in range(iters):
-        if k == checkpoint_at:
-            st = opt.state_from_dict(json.loads(json.dumps(opt.state_to_dict(st))))
-        st, X = opt.ask(st)
-        seen.append(X)
-        st, _ = opt.tell(st, f(X))
-    return st, np.concatenate(seen)
 
 
 def sphere(X):
@@ -54,11 +44,11 @@ CASES = {
 @pytest.mark.parametrize("case", ["cmaes", "cmaes-ipop", "cmaes-bipop"])
 def test_cmaes_solves_sphere_and_rosenbrock(case):
     opt = _make(CASES[case])
-    st, X = _run(opt, sphere, 150)
+    st, X = run_optimizer(opt, sphere, 150)
     np.testing.assert_allclose(opt.mean(st), 1.5, atol=1e-4)
     assert np.all(X >= -3.0) and np.all(X <= 3.0)
     opt = _make(CASES[case], d=4, lo=-2.0, hi=2.0)
-    st, _ = _run(opt, rosenbrock, 400)
+    st, _ = run_optimizer(opt, rosenbrock, 400)
     assert rosenbrock(opt.mean(st)[None])[0] > -1e-6
     np.testing.assert_allclose(opt.mean(st), 1.0, atol=1e-3)
 
@@ -66,14 +56,14 @@ def test_cmaes_solves_sphere_and_rosenbrock(case):
 @pytest.mark.parametrize("case", list(CASES))
 def test_optimum_on_a_bound_is_found_and_never_left(case):
     opt = _make(CASES[case])
-    st, X = _run(opt, on_the_bound, 200)
+    st, X = run_optimizer(opt, on_the_bound, 200)
     assert np.all(np.isfinite(X)) and np.all(X >= -3.0) and np.all(X <= 3.0)
     assert np.all(opt.mean(st) > 3.0 - 1e-2)
 
 
 def test_random_search_is_uniform_and_keeps_the_best():
     opt = _make({"name": "random", "rollouts": 50}, d=2, lo=0.0, hi=1.0, mu0=0.5)
-    st, X = _run(opt, lambda X: -np.sum((X - 0.2) ** 2, axis=1), 40)
+    st, X = run_optimizer(opt, lambda X: -np.sum((X - 0.2) ** 2, axis=1), 40)
     assert X.min() >= 0.0 and X.max() <= 1.0
     # uniform: each coordinate's mean and variance match U(0, 1) (2000 draws: ~5σ bounds)
     np.testing.assert_allclose(X.mean(axis=0), 0.5, atol=0.035)
@@ -87,8 +77,8 @@ def test_random_search_is_uniform_and_keeps_the_best():
                          ids=["pgpe", "cmaes", "cmaes-bipop", "random"])
 def test_checkpoint_resumes_bit_for_bit(table):
     opt = _make(table)
-    a, Xa = _run(opt, sphere, 60)
-    b, Xb = _run(opt, sphere, 60, checkpoint_at=25)
+    a, Xa = run_optimizer(opt, sphere, 60)
+    b, Xb = run_optimizer(opt, sphere, 60, checkpoint_at=25)
     assert np.array_equal(Xa, Xb)
     assert np.array_equal(opt.mean(a), opt.mean(b)) and np.array_equal(opt.std(a), opt.std(b))
 
@@ -98,7 +88,7 @@ def test_cmaes_leaves_the_global_numpy_stream_alone():
     np.random.seed(123)
     expect = np.random.random(3)
     np.random.seed(123)
-    _run(opt, sphere, 30)
+    run_optimizer(opt, sphere, 30)
     assert np.array_equal(np.random.random(3), expect)
 
 

@@ -19,12 +19,12 @@ from __future__ import annotations
 
 import itertools
 import re
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from ..errors import ConfigError, check_choice, check_int, check_keys
+from ..presets import read_toml_file
 from ..train.config import load_train_config, resolve, set_values
 
 __all__ = ["Sweep", "Point", "load_sweep", "sweep_from_dict"]
@@ -147,11 +147,5 @@ def _count(axes, mode: str) -> int:
 
 def load_sweep(path: str | Path) -> Sweep:
     """Read a sweep file."""
-    p = Path(path)
-    if not p.is_file():
-        raise ConfigError(f"SWEEP: {str(p)!r} not found")
-    try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"SWEEP: {p}: invalid TOML ({exc})") from None
-    return sweep_from_dict(data, source=str(p))
+    data = read_toml_file(path, "SWEEP")
+    return sweep_from_dict(data, source=str(Path(path)))

@@ -40,6 +40,7 @@ import tomli_w
 
 from ..errors import ConfigError, check_bool, check_choice, check_int, check_keys, check_number
 from ..plain import plain
+from ..presets import read_toml_file
 from ..report.style import plt, save
 from ..train.config import load_train_config, resolve, set_values
 from ..train.loop import train
@@ -170,14 +171,8 @@ def tune_from_dict(data: Any, source: str = "tune") -> Tune:
 
 
 def load_tune(path: str | Path) -> Tune:
-    p = Path(path)
-    if not p.is_file():
-        raise ConfigError(f"TUNE: {str(p)!r} not found")
-    try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"TUNE: {p}: invalid TOML ({exc})") from None
-    return tune_from_dict(data, str(p))
+    data = read_toml_file(path, "TUNE")
+    return tune_from_dict(data, str(Path(path)))
 
 
 def _value(run_dir: Path, objective: str) -> float:

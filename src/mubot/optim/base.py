@@ -11,17 +11,43 @@ an explicit state (so a checkpoint is its state as JSON and a resumed run contin
     opt.mean(state), opt.std(state)    # the search distribution, parameter units
 
 Adding an optimiser: a module with its config dataclass (``popsize`` among its fields, read
-from the key ``rollouts``), a ``from_table`` parser and a class implementing :class:`Optimizer`;
-one entry in :data:`OPTIMIZERS` (``registry.py``); tests on functions with known optima.
+from the key ``rollouts``), a ``from_table`` parser (:func:`config_from_table` is one) and a
+class implementing :class:`Optimizer`; one entry in :data:`OPTIMIZERS` (``registry.py``); tests
+on functions with known optima.
 """
 
 from __future__ import annotations
 
-from typing import Any, Protocol, runtime_checkable
+from dataclasses import fields
+from typing import Any, Protocol, TypeVar, runtime_checkable
 
 import numpy as np
 
-__all__ = ["Optimizer"]
+from ..errors import check_keys
+
+__all__ = ["Optimizer", "config_from_table", "config_table"]
+
+C = TypeVar("C")
+
+
+def config_from_table(cls: type[C], data: dict[str, Any]) -> C:
+    """The config dataclass ``cls`` from an ``[optimizer]`` table: its fields by name, ``popsize``
+    read from ``rollouts``; ``name`` (the registry's key) is allowed and dropped; any other key
+    is a one-line error listing the allowed ones."""
+    data = dict(data)
+    allowed = [f.name for f in fields(cls) if f.name != "popsize"] + ["rollouts"]
+    check_keys(data, "optimizer", allowed + ["name"])
+    data.pop("name", None)
+    if "rollouts" in data:
+        data["popsize"] = data.pop("rollouts")
+    return cls(**data)
+
+
+def config_table(config: Any) -> dict[str, Any]:
+    """The ``[optimizer]`` table of a config dataclass (without ``name``): ``popsize`` as ``rollouts``."""
+    d = {f.name: getattr(config, f.name) for f in fields(config)}
+    d["rollouts"] = d.pop("popsize")
+    return d
 
 
 @runtime_checkable

@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import math
 import warnings
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -43,7 +43,8 @@ from scipy.optimize import minimize
 from scipy.special import erfcx, log_ndtr
 from scipy.stats import qmc  # its rng= argument: SciPy >= 1.15 (the extra asks for it)
 
-from ..errors import ConfigError, check_bool, check_choice, check_int, check_keys, check_number
+from ..errors import ConfigError, check_bool, check_choice, check_int, check_number
+from .base import config_from_table, config_table
 
 try:  # an optional extra: the other optimisers run without it
     from sklearn.exceptions import ConvergenceWarning
@@ -109,20 +110,12 @@ class BOConfig:
         object.__setattr__(self, "local_starts", check_int(self.local_starts, "optimizer.local_starts", minimum=0, maximum=self.candidates))  # 5.0 -> 5
 
     def to_dict(self) -> dict[str, Any]:
-        d = {f.name: getattr(self, f.name) for f in fields(self)}
-        d["rollouts"] = d.pop("popsize")
-        return d
+        return config_table(self)
 
 
 def bo_config_from_dict(data: dict[str, Any]) -> BOConfig:
     """A :class:`BOConfig` from an ``[optimizer]`` table (without ``name``)."""
-    data = dict(data)
-    allowed = [f.name for f in fields(BOConfig) if f.name != "popsize"] + ["rollouts"]
-    check_keys(data, "optimizer", allowed + ["name"])
-    data.pop("name", None)
-    if "rollouts" in data:
-        data["popsize"] = data.pop("rollouts")
-    return BOConfig(**data)
+    return config_from_table(BOConfig, data)
 
 
 @dataclass

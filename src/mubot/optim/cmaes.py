@@ -20,13 +20,14 @@ import base64
 import math
 import pickle
 import warnings
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import Any
 
 import cma
 import numpy as np
 
-from ..errors import ConfigError, check_choice, check_int, check_keys, check_number
+from ..errors import ConfigError, check_choice, check_int, check_number
+from .base import config_from_table, config_table
 
 __all__ = ["CMAESConfig", "CMAES", "cmaes_config_from_dict"]
 
@@ -51,19 +52,12 @@ class CMAESConfig:
         check_number(self.tolfun, "optimizer.tolfun", minimum=0.0)
 
     def to_dict(self) -> dict[str, Any]:
-        d = {f.name: getattr(self, f.name) for f in fields(self)}
-        d["rollouts"] = d.pop("popsize")
-        return d
+        return config_table(self)
 
 
 def cmaes_config_from_dict(data: dict[str, Any]) -> CMAESConfig:
     """A :class:`CMAESConfig` from an ``[optimizer]`` table (without ``name``)."""
-    data = dict(data)
-    allowed = [f.name for f in fields(CMAESConfig) if f.name != "popsize"] + ["rollouts"]
-    check_keys(data, "optimizer", allowed + ["name"])
-    if "rollouts" in data:
-        data["popsize"] = data.pop("rollouts")
-    return CMAESConfig(**data)
+    return config_from_table(CMAESConfig, data)
 
 
 class _Randn:

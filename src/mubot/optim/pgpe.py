@@ -26,13 +26,14 @@ Schaul et al. 2011) with truncated sampling.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field, fields, replace
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 import numpy as np
 
-from ..errors import ConfigError, check_bool, check_choice, check_int, check_keys, check_number
+from ..errors import ConfigError, check_bool, check_choice, check_int, check_number
 from . import truncnorm
+from .base import config_from_table, config_table
 from .steps import StepRule, ascent_step
 
 __all__ = ["PGPEConfig", "PGPEState", "PGPE", "pgpe_config_from_dict"]
@@ -94,19 +95,12 @@ class PGPEConfig:
 
     def to_dict(self) -> dict[str, Any]:
         """The ``[optimizer]`` table of these settings (without ``name``)."""
-        d = {f.name: getattr(self, f.name) for f in fields(self)}
-        d["rollouts"] = d.pop("popsize")
-        return {k: v for k, v in d.items() if v is not None}
+        return {k: v for k, v in config_table(self).items() if v is not None}
 
 
 def pgpe_config_from_dict(data: dict[str, Any]) -> PGPEConfig:
     """A :class:`PGPEConfig` from an ``[optimizer]`` table (without ``name``)."""
-    data = dict(data)
-    allowed = [f.name for f in fields(PGPEConfig) if f.name != "popsize"] + ["rollouts"]
-    check_keys(data, "optimizer", allowed + ["name"])
-    if "rollouts" in data:
-        data["popsize"] = data.pop("rollouts")
-    return PGPEConfig(**data)
+    return config_from_table(PGPEConfig, data)
 
 
 @dataclass

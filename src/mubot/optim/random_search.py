@@ -10,7 +10,8 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import ConfigError, check_int, check_keys
+from ..errors import ConfigError, check_int
+from .base import config_from_table
 
 __all__ = ["RandomConfig", "RandomSearch", "random_config_from_dict"]
 
@@ -28,9 +29,7 @@ class RandomConfig:
 
 def random_config_from_dict(data: dict[str, Any]) -> RandomConfig:
     """A :class:`RandomConfig` from an ``[optimizer]`` table (without ``name``)."""
-    data = dict(data)
-    check_keys(data, "optimizer", ["rollouts", "name"])
-    return RandomConfig(**({"popsize": data["rollouts"]} if "rollouts" in data else {}))
+    return config_from_table(RandomConfig, data)
 
 
 @dataclass

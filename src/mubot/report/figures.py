@@ -20,6 +20,14 @@ __all__ = [
 ]
 
 
+
+def _finish(fig, path):
+    """Lay the figure out and, given a path, save it (kept open: callers may draw on it)."""
+    fig.tight_layout()
+    if path is not None:
+        save(fig, path, close=False)
+    return fig
+
 def outputs_axes(ax, t: np.ndarray, y: np.ndarray, labels: list[str], ylabel: str, window: tuple[float, float] | None = None):
     """Lines y[:, k] against t on ``ax``, restricted to ``window`` (s) when given."""
     sel = slice(None) if window is None else (t >= window[0]) & (t <= window[1])
@@ -55,10 +63,7 @@ def cpg_figure(t: np.ndarray, outputs: np.ndarray, modular: bool, path: str | Pa
     if zoom:
         outputs_axes(axes[1, 0], t, outputs, labels, ylabel, window=zoom)
         axes[1, 0].set_title(f"steady state, {zoom[0]:g}–{zoom[1]:g} s")
-    fig.tight_layout()
-    if path is not None:
-        save(fig, path, close=False)
-    return fig
+    return _finish(fig, path)
 
 
 def simulation_figure(rec, index: int = 0, path: str | Path | None = None, window: tuple[float, float] | None = None):
@@ -81,10 +86,7 @@ def simulation_figure(rec, index: int = 0, path: str | Path | None = None, windo
     if window is not None:
         for ax in axes[:, 0]:
             ax.axvspan(window[0], window[1], color="0.9", zorder=0)
-    fig.tight_layout()
-    if path is not None:
-        save(fig, path, close=False)
-    return fig
+    return _finish(fig, path)
 
 
 def learning_curve(metrics: dict[str, np.ndarray], path=None, title: str = "PGPE learning"):
@@ -106,10 +108,7 @@ def learning_curve(metrics: dict[str, np.ndarray], path=None, title: str = "PGPE
     ax.set_title(title)
     ax.grid(True, alpha=0.3)
     ax.legend(loc="lower right", fontsize=8)
-    fig.tight_layout()
-    if path is not None:
-        save(fig, path, close=False)
-    return fig
+    return _finish(fig, path)
 
 
 def group_by_magnitude(values: dict[str, float], max_groups: int = 3) -> list[list[str]]:
@@ -146,10 +145,7 @@ def parameter_histories(metrics: dict[str, np.ndarray], names: list[str], path=N
         ax.legend(loc="upper right", fontsize=8, ncol=min(4, len(group)))
     axes[-1, 0].set_xlabel("episode")
     axes[0, 0].set_title(title + " (s for τ1, τ2; others dimensionless)")
-    fig.tight_layout()
-    if path is not None:
-        save(fig, path, close=False)
-    return fig
+    return _finish(fig, path)
 
 
 def joint_angle_figure(t, phi, limit, path=None, zoom=None, title: str = "Joint angles"):
@@ -161,10 +157,7 @@ def joint_angle_figure(t, phi, limit, path=None, zoom=None, title: str = "Joint 
     if zoom:
         joints_axes(axes[1, 0], t, phi, limit, window=zoom)
         axes[1, 0].set_title(f"section, {zoom[0]:g}–{zoom[1]:g} s")
-    fig.tight_layout()
-    if path is not None:
-        save(fig, path, close=False)
-    return fig
+    return _finish(fig, path)
 
 
 def body_polygons(points: np.ndarray, robot) -> list[np.ndarray]:
@@ -208,10 +201,7 @@ def snapshots_figure(rec, index: int = 0, every: float = 2.0, path=None, title: 
     ax.set_ylabel("y (m), rows offset")
     ax.set_title(f"{title}: every {every:g} s")
     ax.grid(True, alpha=0.3)
-    fig.tight_layout()
-    if path is not None:
-        save(fig, path, close=False)
-    return fig
+    return _finish(fig, path)
 
 
 def speed_power_figure(rec, index: int = 0, path=None, smooth: float = 0.5, title: str = "Speed and power"):
@@ -234,10 +224,7 @@ def speed_power_figure(rec, index: int = 0, path=None, smooth: float = 0.5, titl
     axes[1, 0].set_xlabel("time (s)")
     axes[1, 0].legend(loc="upper right", fontsize=8)
     axes[1, 0].grid(True, alpha=0.3)
-    fig.tight_layout()
-    if path is not None:
-        save(fig, path, close=False)
-    return fig
+    return _finish(fig, path)
 
 
 def grouped_curves(lines: dict[str, tuple[np.ndarray, np.ndarray]], path=None, title: str = "", ylabel: str = "reward"):
@@ -251,10 +238,7 @@ def grouped_curves(lines: dict[str, tuple[np.ndarray, np.ndarray]], path=None, t
     ax.set_title(title)
     ax.grid(True, alpha=0.3)
     ax.legend(loc="lower right", fontsize=8)
-    fig.tight_layout()
-    if path is not None:
-        save(fig, path, close=False)
-    return fig
+    return _finish(fig, path)
 
 
 def trajectory_figure(rec, index: int = 0, path=None, every: float = 2.0, targets=None, title: str = "Trajectory"):
@@ -280,7 +264,4 @@ def trajectory_figure(rec, index: int = 0, path=None, every: float = 2.0, target
     ax.set_title(f"{title}: the body every {every:g} s")
     ax.grid(True, alpha=0.3)
     ax.legend(loc="best", fontsize=8)
-    fig.tight_layout()
-    if path is not None:
-        save(fig, path, close=False)
-    return fig
+    return _finish(fig, path)

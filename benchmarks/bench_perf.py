@@ -1,4 +1,4 @@
-"""The performance table of the README in one run: ``python benchmarks/run.py perf``.
+"""The performance table of docs/results.md in one run: ``python benchmarks/run.py perf``.
 
 Rows (each a fresh process where the row is about a process):
 - ``mubot train thesis-trial1``, warm: process wall time with the compiled code cached;

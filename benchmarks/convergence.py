@@ -13,7 +13,7 @@ A gait converges only if it is periodic: some low-amplitude gaits of the long bo
 stops irregularly (a chaotic regime, the joint angles differ from one period to the next), and
 their 3 s mean speed and trajectory have no limit as the step shrinks. The table marks each
 rollout's periodicity, max |φ(t) − φ(t + T)| over 8–11 s at the finest step (> 0.01 rad:
-aperiodic), and the criterion of the README (1 %) applies to the periodic ones."""
+aperiodic), and the criterion of docs/results.md (1 %) applies to the periodic ones."""
 
 from __future__ import annotations
 

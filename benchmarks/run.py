@@ -7,7 +7,7 @@ learned travelling-wave CPG), optimizers (PGPE, CMA-ES and random
 search on both trials, two budgets, four seeds: hours), cluster (an episode's rollouts over Ray
 actors against this process), tune (30 Optuna trials on trial 1 against the thesis preset),
 turning (steering asymmetry against turn rate and radius; the heading controller's step response),
-perf (the README's performance table: trial 1 warm and cold, against MuJoCo, B = 1,000, animate),
+perf (the performance table of docs/results.md: trial 1 warm and cold, against MuJoCo, B = 1,000, animate),
 sample-efficiency (BO against CMA-ES, PGPE and random at a physical robot's budget, with noise),
 warm-start (rollouts a simulated optimum saves on a mis-modelled stand-in robot). No NAME: the suites of minutes; ``all``: every one.
 Timings are wall-clock on this machine; compare ratios within one run.

@@ -387,7 +387,7 @@ int main() {
 """
 
 #: the operations of one 50 ms step of thesis-table-4-1 on mubot-5 open loop (8 neurons, 25 RK4
-#: steps), counted on the generated code: mean and largest over 11 s (EXPORT README section)
+#: steps), counted on the generated code: mean and largest over 11 s (docs/results.md, "The exported C")
 README_COUNTS = {"mean": (9524, 7408, 1934, 4462), "max": (15499, 13232, 2438, 5966)}
 
 

@@ -94,7 +94,7 @@ def test_zero_order_hold_of_voltage_commands():
 
 
 def test_default_step_is_converged():
-    """The README's convergence criterion: mean speed within 1 % of a 10× finer step."""
+    """The convergence criterion of docs/results.md: mean speed within 1 % of a 10× finer step."""
     robot = load_robot("mubot-5")
     ctrl = sine([10.0, 15.0, 6.0], [3.0, 2.0, 4.0], [0.8, 0.5, 1.0])
     coarse = simulate(robot, ctrl, SimConfig(duration=6.0), record="minimal").metrics((3.0, 6.0))

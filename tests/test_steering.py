@@ -146,7 +146,7 @@ def test_reach_pd_beats_random_and_steers_towards_the_target():
                 done = term or trunc
             hits[name] += bool(info["is_success"])
     # pure pursuit reaches most targets; those beside the head, inside its turning circle (radius
-    # ~3 body lengths), it circles (README: the success rates over 100 targets)
+    # ~3 body lengths), it circles (docs/results.md: the success rates over 100 targets)
     assert hits["pd"] >= 5 and hits["pd"] > hits["random"] + 2
 
 

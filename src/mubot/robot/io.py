@@ -38,7 +38,7 @@ __all__ = ["PRESETS", "load_robot", "robot_from_dict", "list_presets"]
 PRESETS = PresetDir("mubot.robot", "robot")
 
 _TOP_KEYS = ("name", "description", "body", "joints", "actuator", "segment", "hydrodynamics")
-#: the thesis's MUBot (ch. 1) and our chosen section (README, "Defaults the thesis does not give")
+#: the thesis's MUBot (ch. 1) and our chosen section (docs/physics.md, "Defaults the thesis does not give")
 BODY_DEFAULTS = {"segments": 5, "length_m": 0.16, "width_m": 0.022, "depth_m": 0.030}
 _BODY_KEYS = ("segments", "length_m", "segment_lengths_m", "width_m", "depth_m", "density_kg_m3", "profile", "head", "tail")
 _PROFILE_KEYS = ("s", "width_m", "depth_m")

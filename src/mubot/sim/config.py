@@ -9,7 +9,7 @@ from ..errors import ConfigError, check_int, check_keys, check_number
 
 __all__ = ["SimConfig", "sim_config_from_dict", "DEFAULT_DT", "whole_multiple"]
 
-#: default physics step (s), from the convergence study (README, "Time step")
+#: default physics step (s), from the convergence study (docs/results.md, "Time step")
 DEFAULT_DT = 2.0e-3
 
 

@@ -3,10 +3,11 @@
     rec = simulate("mubot-5", sine(10.0, 3.0, 0.8), SimConfig(duration=11.0))
     rec.head_xy  # (B, T, 2) m
 
-Arrays have the batch axis first, then time. ``simulate`` is an initial :class:`State` plus one
-recording :func:`advance`; the Gymnasium environments call :func:`advance` once per control
-step. The default step and integrator (RK4, 2 ms) come from the convergence study in the README
-(``benchmarks/convergence.py``).
+Arrays have the batch axis first, then time. ``simulate`` builds an initial :class:`State` and
+runs the compiled time loop over it, recording every ``1/record_rate`` s; :func:`advance` runs the
+same loop on a :class:`State` in place, without a recording (the Gymnasium environments call it
+once per control step). The default step and integrator (RK4, 2 ms) come from the convergence
+study in docs/results.md (``benchmarks/convergence.py``).
 """
 
 from __future__ import annotations

@@ -21,7 +21,8 @@ import numpy as np
 
 from ..errors import ConfigError, RunDirError, check_number
 from .config import TrainConfig
-from .loop import _columns, _config_identity, _update_best, _versions
+from .identity import check_identity, identity_fields
+from .loop import _columns, _update_best, _versions, _written
 from .rundir import MetricsLog, RunLock, check_run_dir, load_run_config, read_json, write_atomic, write_json
 from .runfiles import checked_checkpoint, checked_state
 
@@ -53,6 +54,7 @@ def _load(d: Path) -> tuple[TrainConfig, Any, Any, dict | None, int]:
     cfg = load_run_config(d)
     if (d / "checkpoint.json").is_file():
         ck = checked_checkpoint(read_json(d / "checkpoint.json"), f"{d}/checkpoint.json", cfg.space.dim)
+        ck = check_identity(ck, cfg, f"{d}/checkpoint.json", written=_written(d))
         for k in ("speed_m_s", "fastest_m_s"):  # speeds nobody measured are null in JSON
             ck["best"][k] = math.nan if ck["best"][k] is None else ck["best"][k]
         opt, state = checked_state(cfg, ck, f"{d}/checkpoint.json")
@@ -156,7 +158,7 @@ def _step(d: Path, cfg: TrainConfig, opt, p: dict, ck: dict | None, done: int) -
     metrics.start(keep_rows=done)
     metrics.append(row)
     rollouts = (ck["rollouts_done"] if ck else 0) + len(r)
-    write_json(d / "checkpoint.json", {"episodes_done": done + 1, "rollouts_done": rollouts, "config_sha": _config_identity(cfg),
+    write_json(d / "checkpoint.json", {"episodes_done": done + 1, "rollouts_done": rollouts, **identity_fields(cfg),
                                        "state": opt.state_to_dict(state), "best": best})
     (d / PENDING).unlink()
     return {"episode": done + 1, "told": len(r), "rollouts": len(r), "stepped": True, "reward_mean": float(r.mean()),

@@ -7,10 +7,10 @@ resumed from its checkpoint continues exactly as if it had not stopped.
 
 from __future__ import annotations
 
-import hashlib
 import os
 import platform
 import time
+import tomllib
 from collections.abc import Callable
 from dataclasses import dataclass
 from datetime import datetime, timezone
@@ -30,6 +30,7 @@ from ..sim import SimConfig
 from ..sim.config import whole_multiple
 from ..sim.io import write_joint_angles_csv, write_voltages_csv
 from .config import TrainConfig
+from .identity import check_identity, identity_fields
 from .rundir import MetricsLog, RunLock, read_json, write_atomic, write_json
 from .runfiles import checked_checkpoint, checked_state
 
@@ -91,12 +92,12 @@ def _summary_of(ev: Evaluation, i: int = 0) -> dict[str, Any]:
     }
 
 
-def _config_identity(cfg: TrainConfig) -> str:
-    """What a checkpoint must match: the configuration but its episode count (resume may extend it)."""
-    t = dict(cfg.table)
-    t.pop("episodes", None)
-    t.pop("backend", None)  # where the rollouts ran changes no number
-    return hashlib.sha256(tomli_w.dumps(t).encode()).hexdigest()[:16]
+def _written(run_dir: Path) -> dict | None:
+    """The run's config.toml as written (None if unreadable: the checkpoint's own identity decides)."""
+    try:
+        return tomllib.loads((run_dir / "config.toml").read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+        return None
 
 
 def _versions() -> dict[str, str]:
@@ -139,9 +140,10 @@ def _start(cfg: TrainConfig, run_dir: Path, opt: Optimizer, metrics: MetricsLog,
 def _resume(cfg: TrainConfig, run_dir: Path, opt: Optimizer, metrics: MetricsLog) -> _Run:
     where = f"{run_dir}/checkpoint.json"
     ck = checked_checkpoint(read_json(run_dir / "checkpoint.json"), where, cfg.space.dim)
-    if ck["config_sha"] != _config_identity(cfg):
-        raise RunDirError(f"{where}: written by another configuration than config.toml")
+    migrated = check_identity(ck, cfg, where, written=_written(run_dir))
     _, state = checked_state(cfg, ck, where)
+    if migrated is not ck:  # a checkpoint of an older schema: rewritten before config.toml is
+        write_json(run_dir / "checkpoint.json", migrated)
     meta = read_json(run_dir / "meta.json")
     if not isinstance(meta, dict) or not isinstance(meta.get("initial"), dict):
         raise RunDirError(f"{run_dir}/meta.json: missing the initial evaluation ('initial')")
@@ -197,7 +199,7 @@ def _episode(run: _Run, ep: int) -> dict:
     run.state = state_next
     run.rollouts += k
     write_json(run.run_dir / "checkpoint.json", {"episodes_done": ep + 1, "rollouts_done": run.rollouts,
-                                                 "config_sha": _config_identity(cfg), "state": opt.state_to_dict(run.state),
+                                                 **identity_fields(cfg), "state": opt.state_to_dict(run.state),
                                                  "best": run.best})
     run.done = ep + 1
     return {"episode": ep + 1, "episodes": cfg.episodes, "reward_mean": float(r.mean()), "reward_std": float(r.std()),

@@ -197,3 +197,13 @@ def test_learned_cpg_files_of_a_wave_run_swim_the_learned_gait(tmp_path, capsys)
     assert main(["simulate", "--cpg", str(d / "cpg_learned.toml"), "--duration", "4", "--json"]) == 0
     speed = json.loads(capsys.readouterr().out)["mean_forward_speed_m_s"]
     assert speed == pytest.approx(json.loads((d / "final.json").read_text())["final"]["speed_m_s"], rel=1e-12)
+    # best.json's reward is cpg_best.toml re-simulated alone, bit for bit: the amplitude gains and
+    # the phase-bias frequency of a network never depend on the rest of the episode's batch
+    from mubot.cpg import cpg_controller_from_spec
+    from mubot.robot import load_robot
+
+    cfg = resolve(tomllib.loads((d / "config.toml").read_text()))
+    best = json.loads((d / "best.json").read_text())
+    ctrl, _ = cpg_controller_from_spec(d / "cpg_best.toml", 4)
+    rec = simulate(load_robot(d / "robot.toml"), ctrl, cfg.sim, fluid=cfg.fluid, record="minimal")
+    assert cfg.reward(rec)[0] == best["reward"] == best["evaluation"]["reward"]

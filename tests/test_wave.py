@@ -107,6 +107,20 @@ def test_amplitude_mode_sets_the_peak_voltage_without_clipping(amplitude):
     assert np.mean(np.abs(rec.command[0]) >= 15.0) < 0.01
 
 
+def test_a_network_compiles_the_same_alone_and_in_any_batch():
+    """The amplitude gains and the head's frequency are measured on each network at its own step
+    (τ1/10, τ1/2.5): a slow network beside a fast one (τ1 = 5 ms) used to be measured at the fast
+    one's step, so an episode's best rollout re-simulated alone swam another gait (issue 22)."""
+    slow = _wave(beta=1.0, amplitude=12.0)
+    fast = replace(slow, tau1=0.005)
+    alone = compile_networks([slow])[0].controller_row()
+    for batch in ([slow, fast], [fast, slow, fast]):
+        rows = [g.controller_row() for g in compile_networks(batch)]
+        np.testing.assert_array_equal(rows[batch.index(slow)], alone)
+        np.testing.assert_array_equal(rows[batch.index(fast)], compile_networks([fast])[0].controller_row())
+    assert not np.array_equal(alone, compile_networks([fast])[0].controller_row())
+
+
 def test_steady_state_analysis_of_the_thesis_ring_and_a_drifting_pair():
     """Table 2-2's ring pulls its modules into phase: steady lags ≈ 0, locked. Two sinusoids of
     different frequencies are never locked."""

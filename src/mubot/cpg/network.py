@@ -358,21 +358,35 @@ def _head_omegas(nets: list[ModularNetwork]) -> np.ndarray:
     heads = [n.head_module() for n in nets]
     tau1 = np.array([h.tau_r[0] for h in heads])
     tau2 = np.array([h.tau_a[0] for h in heads])
-    dt = float(min(tau1.min() / 10.0, 1e-3))
-    T = float((40 * tau2 + 40 * tau1).max() + 1.0)
-    _, V = run_alone(heads, T, dt, 1)
-    t = np.arange(V.shape[1]) * dt
-    late = t >= T / 2
     out = np.empty(len(nets))
-    for i, h in enumerate(heads):
-        y = V[i, late, 0]
-        c = upward_crossings(t[late], y, float(np.mean(y)))
-        if len(c) >= 3 and np.ptp(y) > 1e-9:
-            out[i] = 2 * np.pi / float(np.median(np.diff(c)))
-        else:  # Matsuoka (2011)'s estimate of a half-centre's frequency
-            a, b = h.C[0, 1], h.b[0]
-            out[i] = np.sqrt(max(((tau1[i] + tau2[i]) * b - tau1[i] * a) / (tau1[i] * a), 1e-9)) / tau2[i]
+    # each network's own step and length: what a network compiles to never depends on the
+    # other networks of its batch (a training's best rollout re-simulated alone is bit for bit)
+    settings = [(float(min(tau1[i] / 10.0, 1e-3)), float(40 * tau2[i] + 40 * tau1[i] + 1.0)) for i in range(len(nets))]
+    for (dt, T), group in _groups(settings).items():
+        _, V = run_alone([heads[i] for i in group], T, dt, 1)
+        t = np.arange(V.shape[1]) * dt
+        late = t >= T / 2
+        for k, i in enumerate(group):
+            out[i] = _head_omega(heads[i], t[late], V[k, late, 0], tau1[i], tau2[i])
     return out
+
+
+def _head_omega(h: MatsuokaNetwork, t: np.ndarray, y: np.ndarray, tau1: float, tau2: float) -> float:
+    """Angular frequency (rad/s) of a head module's output y(t) alone (see :func:`_head_omegas`)."""
+    c = upward_crossings(t, y, float(np.mean(y)))
+    if len(c) >= 3 and np.ptp(y) > 1e-9:
+        return 2 * np.pi / float(np.median(np.diff(c)))
+    a, b = h.C[0, 1], h.b[0]  # Matsuoka (2011)'s estimate of a half-centre's frequency
+    return float(np.sqrt(max(((tau1 + tau2) * b - tau1 * a) / (tau1 * a), 1e-9)) / tau2)
+
+
+def _groups(keys: list) -> dict:
+    """Indices of equal keys, grouped: networks that share their integration settings run as one
+    batch (each network's numbers are the same alone or in it)."""
+    groups: dict = {}
+    for i, k in enumerate(keys):
+        groups.setdefault(k, []).append(i)
+    return groups
 
 
 #: amplitude mode: the network alone is run this long (s) and its peaks taken over the last part
@@ -381,21 +395,24 @@ AMPLITUDE_RUN = (11.0, 8.0)
 
 def _amplitude_gains(nets: list[ModularNetwork], general: list[MatsuokaNetwork]) -> list[np.ndarray]:
     """Per-module gains (V per unit y_out) that make each module's steady peak |V| its amplitude:
-    the networks alone with unit gains for 11 s (RK4 at ≤ 2 ms), peaks over 8–11 s."""
+    the networks alone with unit gains for 11 s (RK4 at ≤ 2 ms, each at its own step), peaks over 8–11 s."""
     T, t0 = AMPLITUDE_RUN
-    dt = float(min(2e-3, min(g.tau_r.min() for g in general) / 2.5))
-    every = max(1, int(round(0.001 / dt)))
-    _, V = run_alone(general, T, dt, every)
-    t = np.arange(V.shape[1]) * dt * every
-    peak = np.abs(V[:, t >= t0]).max(axis=1)  # (B, m), with unit gains
+    peak: list = [None] * len(general)
+    for dt, group in _groups([float(min(2e-3, g.tau_r.min() / 2.5)) for g in general]).items():
+        every = max(1, int(round(0.001 / dt)))
+        _, V = run_alone([general[i] for i in group], T, dt, every)
+        t = np.arange(V.shape[1]) * dt * every
+        for k, i in enumerate(group):
+            peak[i] = np.abs(V[k, t >= t0]).max(axis=0)  # (m,), with unit gains
     amp = [_vec(n.amplitude, n.modules, "cpg.amplitude") for n in nets]
     return [np.where(p > 1e-12, a / np.maximum(p, 1e-12), 0.0) for a, p in zip(amp, peak)]
 
 
 def compile_networks(nets: list) -> list[MatsuokaNetwork]:
     """The general form of each network (:meth:`ModularNetwork.to_matsuoka`), with what the
-    phase-bias coupling and the amplitude mode measure on the networks alone done for the whole
-    batch at once."""
+    phase-bias coupling and the amplitude mode measure on the networks alone done in batches of
+    networks that share their integration settings: a network compiles to the same row alone or
+    in any batch."""
     out: list = [n if isinstance(n, MatsuokaNetwork) else None for n in nets]
     todo = [i for i, n in enumerate(nets) if out[i] is None]
     plain = [i for i in todo if not (isinstance(nets[i], ModularNetwork) and (nets[i].coupling == "phase-bias"

@@ -24,6 +24,7 @@ from ..rewards import Reward, RewardTerm
 from ..robot import load_robot
 from ..sim import DEFAULT_DT, ControllerBatch, State, advance, schedule
 from ..sim.config import whole_multiple
+from ..sim.recording import window_metrics
 from ..sim.controllers import matsuoka
 from ..sim.kernel import MAX_RATE
 from ..train.config import apply_overrides, load_train_config, resolve
@@ -75,6 +76,7 @@ class SwimTask:
         self.include_position = bool(include_position)
         self.vmax = self.robot.joints[0].actuator.voltage_limit
         self.nj = self.robot.n_joints
+        self.body_mass = float(np.sum(model_for(self.robot, self.fluid)[0].body_mass))
         self.controller = self._controller(**extra)
         self.state: State | None = None
         self.t_steps = np.zeros(num, dtype=np.int64)
@@ -153,17 +155,14 @@ class SwimTask:
             raise ConfigError("action: non-finite value")
         self.apply_action(a)
         s = self.state
-        x0, y0, e0 = s.q[:, 0].copy(), s.q[:, 1].copy(), s.energy.copy()
+        q0, e0 = s.q.copy(), s.energy.copy()
         was = s.diverged.copy()
         advance(self.robot, self.controller, s, self.steps_per_control, self.dt, self.fluid,
                 threads=None if self.num > 1 else 1)
         self.t_steps += 1
-        vx = (s.q[:, 0] - x0) / self.period
-        vy = (s.q[:, 1] - y0) / self.period
-        p = (s.energy - e0).sum(axis=1) / self.period
-        step_metrics = {"mean_forward_speed_m_s": vx, "mean_lateral_speed_m_s": vy, "total_power_w": p,
-                        "final_x_m": s.q[:, 0]}
-        r_fwd, r_pow = self.reward.term_values(lambda window: step_metrics, self.nj)
+        step_metrics = self._step_metrics(q0, e0)
+        vx, vy, p = (step_metrics[k] for k in ("mean_forward_speed_m_s", "mean_lateral_speed_m_s", "total_power_w"))
+        r_fwd, r_pow = self.reward.term_values(lambda window: step_metrics, self.nj)[:2]  # the task's two terms
         reward = self.reward.evaluate(lambda window: step_metrics, self.nj, s.diverged)
         terminated = s.diverged.copy()
         truncated = (self.t_steps >= self.max_steps) & ~terminated
@@ -171,6 +170,14 @@ class SwimTask:
                 "power_w": p, "reward_forward": r_fwd, "reward_power": r_pow, "diverged": (s.diverged & ~was) | s.diverged,
                 "distance_from_origin": np.hypot(s.q[:, 0], s.q[:, 1])}
         return self.observe(), reward, terminated, truncated, info
+
+    def _step_metrics(self, q0: np.ndarray, e0: np.ndarray) -> dict[str, np.ndarray]:
+        """The metrics of the control period just stepped, from its first pose ``q0`` and
+        energies ``e0``: :func:`mubot.sim.recording.window_metrics` on those two samples, so every
+        reward term of training reads the same here."""
+        s = self.state
+        return window_metrics(np.array([0.0, self.period]), np.stack([q0, s.q], axis=1), np.stack([e0, s.energy], axis=1),
+                              s.max_abs_joint_angle, s.diverged, self.body_mass, self.robot.length, 1.0 / self.period, 0, 1)
 
     def render_rows(self, i: int = 0, size=(480, 270)) -> np.ndarray:
         """An RGB image (H, W, 3) of rollout ``i``: the body from above, the clock."""

@@ -45,14 +45,74 @@ import numpy as np
 
 from ..errors import ConfigError, check_choice, check_keys, check_number
 
-__all__ = ["RewardTerm", "Reward", "absolute_window", "REWARD_PRESETS", "reward_from_spec", "TERM_TYPES"]
+__all__ = ["RewardTerm", "Reward", "absolute_window", "REWARD_PRESETS", "reward_from_spec", "TERMS"]
 
-TERM_TYPES = ("forward_velocity", "lateral_drift", "final_x", "speed_per_power", "power", "power_per_actuator",
-              "yaw_rate", "heading_error", "distance_to_target", "speed_shortfall")
 #: the terms that take a target, and what it is
 TARGETS = {"heading_error": "a heading in rad", "distance_to_target": "a point [x, y] in m",
            "speed_shortfall": "a minimum path speed in m/s"}
 UNITS = {"mm/s": 1000.0, "m/s": 1.0}
+
+#: a term's function: (the term, the metrics of its window — :func:`mubot.sim.recording.window_metrics`
+#: — and the number of actuators) → its weighted value per rollout
+TermFunction = Callable[["RewardTerm", dict[str, np.ndarray], int], np.ndarray]
+
+
+def forward_velocity(term: RewardTerm, m: dict[str, np.ndarray], n_joints: int) -> np.ndarray:
+    return term.weight * UNITS[term.unit] * m["mean_forward_speed_m_s"]
+
+
+def lateral_drift(term: RewardTerm, m: dict[str, np.ndarray], n_joints: int) -> np.ndarray:
+    return term.weight * UNITS[term.unit] * np.abs(m["mean_lateral_speed_m_s"])
+
+
+def final_x(term: RewardTerm, m: dict[str, np.ndarray], n_joints: int) -> np.ndarray:
+    return term.weight * m["final_x_m"]
+
+
+def speed_per_power(term: RewardTerm, m: dict[str, np.ndarray], n_joints: int) -> np.ndarray:
+    p = m["total_power_w"]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(p > 0, (term.weight * UNITS[term.unit] * m["mean_forward_speed_m_s"]) / (term.power_weight * p), 0.0)
+
+
+def power(term: RewardTerm, m: dict[str, np.ndarray], n_joints: int) -> np.ndarray:
+    return term.weight * m["total_power_w"]
+
+
+def power_per_actuator(term: RewardTerm, m: dict[str, np.ndarray], n_joints: int) -> np.ndarray:
+    return term.weight * m["total_power_w"] / n_joints
+
+
+def yaw_rate(term: RewardTerm, m: dict[str, np.ndarray], n_joints: int) -> np.ndarray:
+    return term.weight * m["mean_yaw_rate_rad_s"]
+
+
+def heading_error(term: RewardTerm, m: dict[str, np.ndarray], n_joints: int) -> np.ndarray:
+    return term.weight * np.abs(np.angle(np.exp(1j * (m["final_heading_rad"] - term.target))))
+
+
+def distance_to_target(term: RewardTerm, m: dict[str, np.ndarray], n_joints: int) -> np.ndarray:
+    return term.weight * np.hypot(m["final_x_m"] - term.target[0], m["final_y_m"] - term.target[1])
+
+
+def speed_shortfall(term: RewardTerm, m: dict[str, np.ndarray], n_joints: int) -> np.ndarray:
+    return term.weight * UNITS[term.unit] * np.maximum(0.0, term.target - m["path_speed_m_s"])
+
+
+#: every reward term, by the name a ``[reward]`` table gives as its ``type`` (the module
+#: docstring says what each is, in which unit)
+TERMS: dict[str, TermFunction] = {
+    "forward_velocity": forward_velocity,
+    "lateral_drift": lateral_drift,
+    "final_x": final_x,
+    "speed_per_power": speed_per_power,
+    "power": power,
+    "power_per_actuator": power_per_actuator,
+    "yaw_rate": yaw_rate,
+    "heading_error": heading_error,
+    "distance_to_target": distance_to_target,
+    "speed_shortfall": speed_shortfall,
+}
 
 
 def absolute_window(window: tuple[float, float] | None, duration: float) -> tuple[float, float] | None:
@@ -73,7 +133,7 @@ class RewardTerm:
     target: Any = None  # heading_error: rad; distance_to_target: [x, y] m; speed_shortfall: m/s
 
     def __post_init__(self) -> None:
-        check_choice(self.type, "reward.terms.type", TERM_TYPES)
+        check_choice(self.type, "reward.terms.type", tuple(TERMS))
         self._check_target()
         check_number(self.weight, "reward.terms.weight")
         check_choice(self.unit, "reward.terms.unit", tuple(UNITS))
@@ -104,31 +164,10 @@ class RewardTerm:
             check_number(self.target, where, minimum=0.0 if self.type == "speed_shortfall" else None)
 
     def value(self, metrics_at: Callable[[tuple[float, float] | None], dict[str, np.ndarray]], n_joints: int) -> np.ndarray:
-        """The weighted term per rollout; ``metrics_at(window)`` gives the metrics of
-        :meth:`mubot.sim.Recording.metrics` over a window (it may cache them)."""
-        m = metrics_at(self.window)
-        k = UNITS[self.unit]
-        if self.type == "forward_velocity":
-            return self.weight * k * m["mean_forward_speed_m_s"]
-        if self.type == "lateral_drift":
-            return self.weight * k * np.abs(m["mean_lateral_speed_m_s"])
-        if self.type == "final_x":
-            return self.weight * m["final_x_m"]
-        if self.type == "yaw_rate":
-            return self.weight * m["mean_yaw_rate_rad_s"]
-        if self.type == "heading_error":
-            return self.weight * np.abs(np.angle(np.exp(1j * (m["final_heading_rad"] - self.target))))
-        if self.type == "distance_to_target":
-            return self.weight * np.hypot(m["final_x_m"] - self.target[0], m["final_y_m"] - self.target[1])
-        if self.type == "speed_shortfall":
-            return self.weight * k * np.maximum(0.0, self.target - m["path_speed_m_s"])
-        p = m["total_power_w"]
-        if self.type == "speed_per_power":
-            with np.errstate(divide="ignore", invalid="ignore"):
-                return np.where(p > 0, (self.weight * k * m["mean_forward_speed_m_s"]) / (self.power_weight * p), 0.0)
-        if self.type == "power":
-            return self.weight * p
-        return self.weight * p / n_joints
+        """The weighted term per rollout (its function in :data:`TERMS`); ``metrics_at(window)``
+        gives the metrics of :func:`mubot.sim.recording.window_metrics` over a window (it may
+        cache them)."""
+        return TERMS[self.type](self, metrics_at(self.window), n_joints)
 
     def to_dict(self) -> dict[str, Any]:
         d: dict[str, Any] = {"type": self.type, "weight": self.weight, "unit": self.unit}
@@ -250,7 +289,7 @@ def reward_from_spec(spec: str | dict[str, Any] | Reward) -> Reward:
                 raise ConfigError(f"reward.terms[{i}]: expected a table, got {t!r}")
             check_keys(t, f"reward.terms[{i}]", ("type", "weight", "window", "unit", "power_weight", "target"))
             if "type" not in t:
-                raise ConfigError(f"reward.terms[{i}].type: missing; one of {', '.join(TERM_TYPES)}")
+                raise ConfigError(f"reward.terms[{i}].type: missing; one of {', '.join(TERMS)}")
             w = t.get("window")
             if w is not None and not isinstance(w, list):
                 raise ConfigError(f"reward.terms[{i}].window: expected [start, end] in s, got {w!r}")

@@ -2,9 +2,9 @@
 
 from .config import DEFAULT_DT, SimConfig, sim_config_from_dict
 from .controllers import ControllerBatch, schedule, sine
-from .recording import METRICS, Recording
+from .recording import Recording, window_metrics
 from .rollout import advance, simulate
 from .state import Records, State
 
-__all__ = ["ControllerBatch", "DEFAULT_DT", "METRICS", "Recording", "Records", "SimConfig", "State", "advance",
+__all__ = ["ControllerBatch", "DEFAULT_DT", "Recording", "Records", "SimConfig", "State", "advance",
            "schedule", "sim_config_from_dict", "simulate", "sine"]

@@ -12,26 +12,10 @@ from ..physics.model import Model
 from ..robot.model import Robot
 from .config import SimConfig
 
-__all__ = ["Recording", "METRICS", "body_heading", "PATH_CHORD_S"]
+__all__ = ["Recording", "window_metrics", "body_heading", "PATH_CHORD_S"]
 
-#: the keys of :meth:`Recording.metrics`, with their units
-METRICS = {
-    "mean_forward_speed_m_s": "m/s",
-    "body_lengths_per_s": "BL/s",
-    "mean_lateral_speed_m_s": "m/s",
-    "final_x_m": "m",
-    "final_y_m": "m",
-    "mean_power_per_actuator_w": "W",
-    "total_power_w": "W",
-    "cost_of_transport": "",
-    "max_joint_angle_rad": "rad",
-    "mean_yaw_rate_rad_s": "rad/s",
-    "path_speed_m_s": "m/s",
-    "final_heading_rad": "rad",
-    "diverged": "",
-}
 #: the chords a path speed sums: longer than a gait period (the head's wiggle averages out);
-#: each is corrected to the circular arc its heading change implies (Recording._turning)
+#: each is corrected to the circular arc its heading change implies (_turning)
 PATH_CHORD_S = 1.0
 
 
@@ -74,10 +58,6 @@ class Recording:
         return self.q[..., 0:2]
 
     @property
-    def head_yaw(self) -> np.ndarray:
-        return self.q[..., 2]
-
-    @property
     def joint_angles(self) -> np.ndarray:
         """(B, T, N−1) φ_k = θ_{k+1} − θ_k (rad)."""
         return self.q[..., 3:] - self.q[..., 2:-1]
@@ -92,10 +72,6 @@ class Recording:
     def joint_rates(self) -> np.ndarray:
         qd = self._full("qd")
         return qd[..., 3:] - qd[..., 2:-1]
-
-    @property
-    def head_velocity(self) -> np.ndarray:
-        return self._full("qd")[..., 0:2]
 
     @property
     def power(self) -> np.ndarray:
@@ -121,48 +97,61 @@ class Recording:
         return i0, i1
 
     def metrics(self, window: tuple[float, float] | None = None, gravity: float = 9.81) -> dict[str, np.ndarray]:
-        """Summary metrics per rollout over ``window`` (s; default: the whole rollout), keys of
-        :data:`METRICS`.
-
-        Means are exact over the window: a mean velocity is displacement / duration and a mean
-        power is the Joule energy integrated by the solver / duration. Cost of transport is
-        total mean power / (m g v) with m the body mass (dimensionless). Turning: the mean yaw
-        rate of the body heading (:func:`body_heading`, > 0 to the left), the path speed and the
-        final heading (see :meth:`_turning`)."""
+        """Summary metrics per rollout over ``window`` (s; default: the whole rollout): those of
+        :func:`window_metrics` on this recording."""
         i0, i1 = self.window_indices(window)
-        dt = self.t[i1] - self.t[i0]
-        vx = (self.q[:, i1, 0] - self.q[:, i0, 0]) / dt
-        vy = (self.q[:, i1, 1] - self.q[:, i0, 1]) / dt
-        p_mean = (self.energy[:, i1] - self.energy[:, i0]) / dt  # (B, N−1)
-        mass = float(np.sum(self.model.body_mass))
-        with np.errstate(divide="ignore", invalid="ignore"):
-            cot = np.where(vx > 0, p_mean.sum(axis=1) / (mass * gravity * vx), np.inf)
-        return {
-            "mean_forward_speed_m_s": vx,
-            "body_lengths_per_s": vx / self.robot.length,
-            "mean_lateral_speed_m_s": vy,
-            "final_x_m": self.q[:, -1, 0].copy(),
-            "final_y_m": self.q[:, -1, 1].copy(),
-            "mean_power_per_actuator_w": p_mean.mean(axis=1),
-            "total_power_w": p_mean.sum(axis=1),
-            "cost_of_transport": cot,
-            "max_joint_angle_rad": self.max_abs_joint_angle.max(axis=1),
-            **self._turning(i0, i1),
-            "diverged": self.diverged.copy(),
-        }
+        return window_metrics(self.t, self.q, self.energy, self.max_abs_joint_angle, self.diverged,
+                              float(np.sum(self.model.body_mass)), self.robot.length, self.config.record_rate,
+                              i0, i1, gravity)
 
-    def _turning(self, i0: int, i1: int) -> dict[str, np.ndarray]:
-        """Mean yaw rate (the body heading's change, unwrapped, over the window), path speed (the
-        head's chords of PATH_CHORD_S, summed, over the window's duration) and final heading."""
-        psi = np.unwrap(body_heading(self.q[:, i0:i1 + 1]), axis=1)
-        dt = self.t[i1] - self.t[i0]
-        every = max(1, int(round(PATH_CHORD_S * self.config.record_rate)))
-        idx = np.unique(np.r_[np.arange(i0, i1, every), i1])
-        chord = np.linalg.norm(np.diff(self.q[:, idx, :2], axis=1), axis=2)
-        # a chord of a circular arc that turns by Δψ is the arc × sin(Δψ/2)/(Δψ/2): undone here,
-        # so a tight turn's speed is not underestimated (exact on circles, 1 on straight paths)
-        half = 0.5 * np.diff(psi[:, idx - i0], axis=1)
-        arc = np.where(np.abs(half) > 1e-6, half / np.sin(np.where(np.abs(half) > 1e-6, half, 1.0)), 1.0)
-        chords = (chord * arc).sum(axis=1)
-        return {"mean_yaw_rate_rad_s": (psi[:, -1] - psi[:, 0]) / dt, "path_speed_m_s": chords / dt,
-                "final_heading_rad": body_heading(self.q[:, -1])}
+
+def window_metrics(t: np.ndarray, q: np.ndarray, energy: np.ndarray, max_abs_joint_angle: np.ndarray,
+                   diverged: np.ndarray, mass: float, length: float, record_rate: float, i0: int, i1: int,
+                   gravity: float = 9.81) -> dict[str, np.ndarray]:
+    """The metrics every reward term reads, per rollout, over the samples ``i0``…``i1`` of a
+    record: times ``t`` (T,) s, poses ``q`` (B, T, N+2), actuator energies ``energy`` (B, T, N−1)
+    J, sampled at ``record_rate`` Hz, of a body of ``mass`` kg and ``length`` m. The one metrics
+    function of mubot: a recording's (:meth:`Recording.metrics`, training) and a control step's
+    (the environments, two samples).
+
+    Means are exact over the window: a mean velocity is displacement / duration (m/s) and a mean
+    power is the Joule energy integrated by the solver / duration (W). Cost of transport is total
+    mean power / (m g v), dimensionless. ``final_x_m``/``final_y_m`` are the head's at the last
+    sample (m). Turning: the mean yaw rate of the body heading (:func:`body_heading`, rad/s, > 0
+    to the left), the path speed (m/s) and the final heading (rad), see :func:`_turning`."""
+    dt = t[i1] - t[i0]
+    vx = (q[:, i1, 0] - q[:, i0, 0]) / dt
+    vy = (q[:, i1, 1] - q[:, i0, 1]) / dt
+    p_mean = (energy[:, i1] - energy[:, i0]) / dt  # (B, N−1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cot = np.where(vx > 0, p_mean.sum(axis=1) / (mass * gravity * vx), np.inf)
+    return {
+        "mean_forward_speed_m_s": vx,
+        "body_lengths_per_s": vx / length,
+        "mean_lateral_speed_m_s": vy,
+        "final_x_m": q[:, -1, 0].copy(),
+        "final_y_m": q[:, -1, 1].copy(),
+        "mean_power_per_actuator_w": p_mean.mean(axis=1),
+        "total_power_w": p_mean.sum(axis=1),
+        "cost_of_transport": cot,
+        "max_joint_angle_rad": max_abs_joint_angle.max(axis=1),
+        **_turning(t, q, record_rate, i0, i1),
+        "diverged": diverged.copy(),
+    }
+
+
+def _turning(t: np.ndarray, q: np.ndarray, record_rate: float, i0: int, i1: int) -> dict[str, np.ndarray]:
+    """Mean yaw rate (the body heading's change, unwrapped, over the window), path speed (the
+    head's chords of PATH_CHORD_S, summed, over the window's duration) and final heading."""
+    psi = np.unwrap(body_heading(q[:, i0:i1 + 1]), axis=1)
+    dt = t[i1] - t[i0]
+    every = max(1, int(round(PATH_CHORD_S * record_rate)))
+    idx = np.unique(np.r_[np.arange(i0, i1, every), i1])
+    chord = np.linalg.norm(np.diff(q[:, idx, :2], axis=1), axis=2)
+    # a chord of a circular arc that turns by Δψ is the arc × sin(Δψ/2)/(Δψ/2): undone here,
+    # so a tight turn's speed is not underestimated (exact on circles, 1 on straight paths)
+    half = 0.5 * np.diff(psi[:, idx - i0], axis=1)
+    arc = np.where(np.abs(half) > 1e-6, half / np.sin(np.where(np.abs(half) > 1e-6, half, 1.0)), 1.0)
+    chords = (chord * arc).sum(axis=1)
+    return {"mean_yaw_rate_rad_s": (psi[:, -1] - psi[:, 0]) / dt, "path_speed_m_s": chords / dt,
+            "final_heading_rad": body_heading(q[:, -1])}

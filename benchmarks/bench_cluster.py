@@ -23,7 +23,7 @@ ACTORS = (2,)
 
 
 def _cfg(duration: float):
-    return resolve(set_values(load_train_config("thesis-trial1"), [("sim.duration_s", duration)]))
+    return resolve(set_values(load_train_config("thesis-trial1-in-loop"), [("sim.duration_s", duration)]))
 
 
 def _best(fn, repeats: int = 3) -> float:

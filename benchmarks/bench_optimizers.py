@@ -27,12 +27,12 @@ SEEDS = (0, 1, 2, 3)
 TRIALS = {"trial 1": ("thesis-trial1", (1005, 10050)), "trial 2": ("thesis-trial2", (830, 10050))}
 #: label → (preset suffix, extra settings, the trials it runs on)
 OPTIMIZERS = {
-    "PGPE (thesis)": ("", [], ("trial 1", "trial 2")),
+    "PGPE (thesis)": ("-in-loop", [], ("trial 1", "trial 2")),  # the thesis's settings, every row's in-loop CPG
     "PGPE (mubot)": ("-pgpe", [], ("trial 1", "trial 2")),
     "CMA-ES": ("-cmaes", [], ("trial 1", "trial 2")),
     "CMA-ES, 15 a generation": ("-cmaes", ["optimizer.rollouts=15"], ("trial 2",)),  # trial 1's CMA-ES has 15
     "CMA-ES IPOP": ("-cmaes", ["optimizer.restarts=ipop"], ("trial 1", "trial 2")),
-    "random": ("", ["optimizer.name=random"], ("trial 1", "trial 2")),
+    "random": ("-in-loop", ["optimizer.name=random"], ("trial 1", "trial 2")),
 }
 OUT = Path(__file__).resolve().parent / "out"
 

@@ -1,13 +1,13 @@
 """The performance table of docs/results.md in one run: ``python benchmarks/run.py perf``.
 
 Rows (each a fresh process where the row is about a process):
-- ``mubot train thesis-trial1``, warm: process wall time with the compiled code cached;
+- ``mubot train thesis-trial1-in-loop`` (trial 1 with the CPG in the loop), warm: process wall time with the compiled code cached;
 - the same, cold: with an empty Numba cache (``NUMBA_CACHE_DIR`` a new directory), as the
   first run after ``pip install .``;
 - one trial-1 batch (15 rollouts of 11 s) on mubot-5 and mubot-9 against the MuJoCo peer of
   ``bench_sim`` (MuJoCo RK4 at the same step, the hydrodynamic forces in NumPy, batched);
 - rollout-steps per second at B = 1,000 (mubot-5, 11 s);
-- ``mubot animate`` of a thesis-trial1 run (221 frames), process wall time;
+- ``mubot animate`` of a thesis-trial1-in-loop run (221 frames), process wall time;
 - the profile behind them: one rollout-step on one thread with the physics alone (a sine below
   the stops), with stop events, with trial 1's in-loop CPG, and what that cost sets as trial 1's
   floor on two threads; the compile time a cold start pays (cold minus warm process, a sine
@@ -49,9 +49,9 @@ def run(quick: bool = False) -> list[dict]:
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         run_dir = Path(tmp) / "t1"
-        train = [PY, "-m", "mubot", "train", "thesis-trial1", "--quiet", "--json"]
+        train = [PY, "-m", "mubot", "train", "thesis-trial1-in-loop", "--quiet", "--json"]
         _wall([*train, "--out", str(Path(tmp) / "warmup")])  # the cache is warm after this
-        rows.append(dict(what="mubot train thesis-trial1, warm (process wall)", value=_wall([*train, "--out", str(run_dir)]),
+        rows.append(dict(what="mubot train thesis-trial1-in-loop, warm (process wall)", value=_wall([*train, "--out", str(run_dir)]),
                          unit="s", target="<= 4 s"))
         env = dict(os.environ, NUMBA_CACHE_DIR=str(Path(tmp) / "empty-cache"))
         rows.append(dict(what="the same, cold (empty Numba cache, as after pip install)",
@@ -66,7 +66,7 @@ def run(quick: bool = False) -> list[dict]:
         B = 200 if quick else 1000
         wall = min(_ours(load_robot("mubot-5"), B, 11.0) for _ in range(2))
         rows.append(dict(what=f"mubot-5, B = {B}, rollout-steps per second", value=B * 5500 / wall, unit="/s", target=">= 2e6"))
-        rows.append(dict(what="mubot animate of a thesis-trial1 run (221 frames, process wall)",
+        rows.append(dict(what="mubot animate of a thesis-trial1-in-loop run (221 frames, process wall)",
                          value=_wall([PY, "-m", "mubot", "animate", str(run_dir), "--out", str(Path(tmp) / "a.gif"), "--quiet"]),
                          unit="s", target="<= 3 s"))
         rows += _profile(tmp, rows[0]["value"], rows[1]["value"])

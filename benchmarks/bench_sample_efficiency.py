@@ -44,11 +44,12 @@ TRIALS = {"trial 1": "thesis-trial1", "trial 1, wave CPG": "wave-trial1", "trial
 METHODS = {
     "BO": ("-bo", []),
     "CMA-ES": ("-cmaes", []),
-    "PGPE": ("", []),
-    "random": ("", ["optimizer.name=random"]),
+    "PGPE": ("-in-loop", []),  # the thesis's settings with every row's in-loop CPG
+    "random": ("-in-loop", ["optimizer.name=random"]),
 }
 #: (trial preset, method) whose preset is not the pattern above
-PRESETS = {("wave-trial1", "CMA-ES"): ("wave-trial1", []), ("wave-trial1", "PGPE"): ("wave-trial1", ["optimizer.name=pgpe"])}
+PRESETS = {("wave-trial1", "CMA-ES"): ("wave-trial1", []), ("wave-trial1", "PGPE"): ("wave-trial1", ["optimizer.name=pgpe"]),
+           ("wave-trial1", "random"): ("wave-trial1", ["optimizer.name=random"])}
 MARKS = (0.8, 0.9)
 
 

@@ -1,5 +1,5 @@
 """30 trials of ``mubot tune examples/tune-trial1.toml`` (PGPE's step sizes and sampling for
-trial 1 at the thesis's budget) against the thesis preset itself, and the best settings trained
+trial 1 at the thesis's budget) against the thesis preset itself (thesis-trial1-in-loop, the example's base), and the best settings trained
 again from the written ``best.toml``. Run: ``python benchmarks/run.py tune`` (minutes)."""
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ def run(quick: bool = False) -> list[dict]:
     tune = load_tune(EXAMPLE)
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
-        thesis = train(resolve(load_train_config("thesis-trial1")), Path(tmp) / "thesis")
+        thesis = train(resolve(load_train_config("thesis-trial1-in-loop")), Path(tmp) / "thesis")
         t_thesis = time.perf_counter() - t0
         if quick:
             tune = replace(tune, trials=6)

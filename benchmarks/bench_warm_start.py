@@ -101,7 +101,7 @@ def table(rows: list[dict]) -> str:
 
 
 def _sim_optimum_on_real() -> float:
-    cfg = resolve(apply_overrides(load_train_config("thesis-trial1"), [*REAL, *WARM]))
+    cfg = resolve(apply_overrides(load_train_config("thesis-trial1-in-loop"), [*REAL, *WARM]))
     return float(evaluate(cfg, cfg.space.defaults()[None]).rewards[0])
 
 

@@ -106,3 +106,60 @@ def test_out_dir_is_never_half_written(tmp_path, capsys):
     bad.write_text("t_s,joint_1_v\n0,1\n")
     assert main(["simulate", "--voltages", str(bad), "--out", str(tmp_path / "new")]) == 2
     assert not (tmp_path / "new").exists()
+
+
+def test_simulate_cpg_precomputed_is_the_thesis_20_hz_table(tmp_path, capsys):
+    """--mode precomputed: the CPG solved alone (RK4 at 1 ms) and held at 20 Hz, which is what
+    replaying that table through --voltages gives, bit for bit; the in-loop CPG swims otherwise."""
+    from mubot.cpg import integrate, load_cpg
+
+    argv = ["simulate", "--cpg", "thesis-table-4-1", "--duration", "4", "--json"]
+    assert main([*argv, "--mode", "precomputed"]) == 0
+    pre = _json(capsys)
+    assert pre["controller"] == {"cpg": "thesis-table-4-1", "mode": "precomputed", "control_rate_hz": 20.0}
+    spec = load_cpg("thesis-table-4-1")
+    traj = integrate([spec.space.network(spec.space.defaults())], 4.0, dt=1e-3, record_rate=20.0)
+    f = write_voltages_csv(tmp_path / "v.csv", traj.voltage[0, :-1], 20.0)
+    assert main(["simulate", "--voltages", str(f), "--duration", "4", "--json"]) == 0
+    table = _json(capsys)
+    for k in KEYS:
+        assert pre[k] == table[k], k
+    assert main(argv) == 0  # the default for a CPG preset: in the loop
+    loop = _json(capsys)
+    assert loop["controller"]["mode"] == "in-loop"
+    assert abs(loop["mean_forward_speed_m_s"] - pre["mean_forward_speed_m_s"]) > 0.1 * abs(pre["mean_forward_speed_m_s"])
+    # a slower hold is another table
+    assert main([*argv, "--mode", "precomputed", "--control-rate", "10"]) == 0
+    assert _json(capsys)["mean_forward_speed_m_s"] != pre["mean_forward_speed_m_s"]
+
+
+def test_simulate_a_run_cpg_in_the_run_mode(tmp_path, capsys, monkeypatch):
+    """A CPG file beside a run's config.toml is simulated in that run's mode: cpg_best.toml of a
+    precomputed run reproduces best.json bit for bit without --mode; --mode in-loop does not."""
+    d = tmp_path / "run"
+    assert main(["train", "thesis-trial1", "--episodes", "1", "--set", "optimizer.rollouts=2", "--set", "sim.duration_s=4",
+                 "--out", str(d), "--quiet"]) == 0
+    capsys.readouterr()
+    best = json.loads((d / "best.json").read_text())
+    monkeypatch.chdir(d)
+    argv = ["simulate", "--cpg", "cpg_best.toml", "--robot", "robot.toml", "--duration", "4", "--json"]
+    assert main(argv) == 0
+    s = _json(capsys)
+    assert s["controller"]["mode"] == "precomputed" and s["mean_forward_speed_m_s"] == best["evaluation"]["speed_m_s"]
+    assert main([*argv, "--mode", "in-loop"]) == 0
+    assert _json(capsys)["mean_forward_speed_m_s"] != best["evaluation"]["speed_m_s"]
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["simulate", "--mode", "precomputed"], "--mode: only with --cpg"),
+        (["simulate", "--cpg", "wave", "--mode", "precomputed", "--heading", "30"], "--heading: needs --mode in-loop"),
+        (["simulate", "--cpg", "wave", "--control-rate", "10"], "--control-rate: with --cpg, only for --mode precomputed"),
+        (["simulate", "--cpg", "wave", "--mode", "ahead"], "argument --mode: invalid choice: 'ahead'"),
+    ],
+)
+def test_mode_bad_input(argv, message, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and "\n" not in err and "Traceback" not in err

@@ -32,7 +32,7 @@ READ_ONLY = Path("/sys/mubot-test")  # refused to root too (os.access would say 
 
 
 def _cfg(*extra: str):
-    return resolve(apply_overrides(load_train_config("thesis-trial1"), SMALL + list(extra)))
+    return resolve(apply_overrides(load_train_config("thesis-trial1-in-loop"), SMALL + list(extra)))
 
 
 @pytest.fixture(scope="module")

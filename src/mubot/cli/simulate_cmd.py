@@ -36,11 +36,17 @@ def register(p: argparse.ArgumentParser) -> None:
     src = p.add_mutually_exclusive_group()
     src.add_argument("--sine", metavar="AMP_V,FREQ_HZ,PHASE_LAG_RAD", help="travelling sine wave of voltages")
     src.add_argument("--voltages", metavar="FILE.csv", help="voltage commands, held between rows (zero-order hold)")
-    src.add_argument("--cpg", metavar="PRESET_OR_TOML", help="Matsuoka CPG preset or TOML file, integrated in the loop")
+    src.add_argument("--cpg", metavar="PRESET_OR_TOML", help="Matsuoka CPG preset or TOML file (see --mode)")
+    p.add_argument("--mode", choices=("in-loop", "precomputed"), default=None,
+                   help="with --cpg: in-loop (the CPG advances with the body) or precomputed (solved first and held at "
+                        "--control-rate, 20 Hz by default, as the thesis did); default in-loop, or the mode of the run "
+                        "whose config.toml lies beside the CPG file")
     p.add_argument("--heading", type=float, metavar="DEG",
                    help="with --cpg: steer onto this heading (deg, > 0 to the left) with the PD heading controller")
     p.add_argument("--heading-gains", metavar="KP,KD", help="the heading controller's gains (steer per rad, per rad/s; default 1,0.5)")
-    p.add_argument("--control-rate", type=float, default=None, help="rate of --voltages rows in Hz when the file has no t_s column (default 20)")
+    p.add_argument("--control-rate", type=float, default=None,
+                   help="rate of --voltages rows in Hz when the file has no t_s column, or the hold rate of --mode precomputed "
+                        "(default 20, or the run's)")
     p.add_argument("--window", metavar="T0,T1", help="time window of the mean metrics in s (default: the final 3 s)")
     p.add_argument("--out", metavar="DIR", help="write trajectory.npz, trajectory.csv, summary.json and what reruns it")
     p.add_argument("--overwrite", action="store_true", help="replace a non-empty --out directory")
@@ -57,7 +63,7 @@ def default_window(duration: float) -> tuple[float, float]:
 
 def _controller(args: argparse.Namespace, robot):
     """(controller batch, description for the summary, files to copy into --out)."""
-    from ..sim import schedule, sine
+    from ..sim import DEFAULT_DT, schedule, sine
     from ..sim.io import read_voltages_csv
 
     if args.voltages:
@@ -69,10 +75,28 @@ def _controller(args: argparse.Namespace, robot):
     if args.cpg:
         from ..cpg import cpg_controller_from_spec
 
-        ctrl, spec = cpg_controller_from_spec(args.cpg, robot.n_joints)
-        return ctrl, {"cpg": str(args.cpg)}, ("cpg", spec, None)
+        mode, rate = cpg_mode(args)
+        ctrl, spec = cpg_controller_from_spec(args.cpg, robot.n_joints, mode=mode, duration=args.duration,
+                                              control_rate=rate, dt=args.dt if args.dt is not None else DEFAULT_DT)
+        source = {"cpg": str(args.cpg), "mode": mode, **({"control_rate_hz": rate} if mode == "precomputed" else {})}
+        return ctrl, source, ("cpg", spec, None)
     a, f, lag = parse_floats("10,3,0.8" if args.sine is None else args.sine, "--sine", 3)
     return sine(a, f, lag), {"sine": {"amplitude_v": a, "frequency_hz": f, "phase_lag_rad": lag}}, None
+
+
+def cpg_mode(args: argparse.Namespace) -> tuple[str, float]:
+    """(mode, hold rate in Hz) of a --cpg rollout: --mode and --control-rate, else those of the
+    training run whose config.toml lies beside the CPG file, else in-loop at 20 Hz."""
+    from ..train.rundir import run_cpg_settings
+
+    run = run_cpg_settings(args.cpg) or {}
+    mode = args.mode or run.get("mode", "in-loop")
+    rate = args.control_rate if args.control_rate is not None else run.get("control_rate_hz", 20.0)
+    if mode == "in-loop" and args.control_rate is not None:
+        raise ConfigError("--control-rate: with --cpg, only for --mode precomputed (the in-loop CPG has no hold rate)")
+    if mode == "precomputed" and args.heading is not None:
+        raise ConfigError("--heading: needs --mode in-loop (the heading controller steers the running CPG)")
+    return mode, rate
 
 
 def _checks(args: argparse.Namespace, cfg) -> tuple[tuple[float, float], Path | None]:
@@ -86,6 +110,8 @@ def _checks(args: argparse.Namespace, cfg) -> tuple[tuple[float, float], Path | 
         window = (t0, t1)
     if args.control_rate is not None:
         check_number(args.control_rate, "--control-rate", minimum=0.0, strict_min=True)
+    if args.mode is not None and not args.cpg:
+        raise ConfigError("--mode: only with --cpg (in-loop or precomputed CPG)")
     plot_in_out = None
     if args.out:
         writable_dir(args.out, "--out", empty=False)
@@ -133,7 +159,9 @@ def _write_out(d: Path, args: argparse.Namespace, rec, cfg, window, source: dict
         from ..cpg import write_cpg_toml
 
         write_cpg_toml(d / "cpg.toml", extra[1])
-        cmd += ["--cpg", "cpg.toml"]
+        cmd += ["--cpg", "cpg.toml", "--mode", source["mode"]]
+        if source["mode"] == "precomputed":
+            cmd += ["--control-rate", repr(source["control_rate_hz"])]
         if args.heading is not None:
             cmd += ["--heading", repr(args.heading)] + (["--heading-gains", args.heading_gains] if args.heading_gains else [])
     else:

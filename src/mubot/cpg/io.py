@@ -40,7 +40,7 @@ from ..errors import ConfigError, check_bool, check_choice, check_int, check_key
 from ..plain import plain
 from ..presets import PresetDir
 from ..sim.controllers import ControllerBatch
-from .integration import cpg_controller
+from .integration import MODES, cpg_controller, precomputed_controller
 from .network import COUPLINGS, ModularNetwork, OriginalNetwork
 from .params import ALL_PARAMETERS, DEFAULT_BOUNDS, LAYOUTS, OPTIONAL_PARAMETERS, PARAMETERS, ParameterSpace
 
@@ -243,11 +243,21 @@ def write_cpg_toml(path: str | Path, spec: CPGSpec, **overrides: Any) -> Path:
     return Path(path)
 
 
-def cpg_controller_from_spec(spec: str | Path | CPGSpec, n_joints: int,
-                             vectors: np.ndarray | None = None) -> tuple[ControllerBatch, CPGSpec]:
-    """(in-loop controller, spec) for a robot with ``n_joints`` joints; ``vectors`` (B, d) override
-    the spec's parameters (default: one rollout at the spec's values)."""
+def cpg_controller_from_spec(spec: str | Path | CPGSpec, n_joints: int, vectors: np.ndarray | None = None,
+                             mode: str = "in-loop", duration: float | None = None, control_rate: float = 20.0,
+                             dt: float = 2e-3) -> tuple[ControllerBatch, CPGSpec]:
+    """(controller, spec) for a robot with ``n_joints`` joints; ``vectors`` (B, d) override the
+    spec's parameters (default: one rollout at the spec's values). ``mode`` (MODES): ``in-loop``,
+    the network advancing with the body; ``precomputed``, the thesis's way (ch. 2): solved alone
+    for ``duration`` s at min(``dt``, 1 ms) and held at ``control_rate`` Hz (as
+    :func:`~mubot.cpg.integration.cpg_rollout`)."""
+    check_choice(mode, "mode", MODES)
     s = load_cpg(spec).resized(n_joints)
     assert s.space is not None
     v = s.space.defaults()[None] if vectors is None else s.space.check(vectors)
-    return cpg_controller([s.space.network(x) for x in v], n_joints), s
+    nets = [s.space.network(x) for x in v]
+    if mode == "in-loop":
+        return cpg_controller(nets, n_joints), s
+    if duration is None:
+        raise ConfigError("duration: the precomputed mode needs the rollout's duration")
+    return precomputed_controller(nets, n_joints, duration, control_rate=control_rate, dt=min(dt, 1e-3)), s

@@ -26,13 +26,14 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import ConfigError, RunDirError
+from ..cpg import MODES
+from ..errors import ConfigError, RunDirError, check_choice, check_number
 from ..outputs import umask
 from ..plain import plain
 from .config import resolve
 
 __all__ = ["FILES", "WHICH", "RunLock", "write_atomic", "write_json", "read_json", "MetricsLog", "check_run_dir", "read_metrics",
-           "load_run_config"]
+           "load_run_config", "run_cpg_settings"]
 
 FILES = ("config.toml", "metrics.csv", "checkpoint.json", "best.json", "voltages.csv", "final.json", "meta.json")
 
@@ -194,3 +195,22 @@ def load_run_config(run_dir: str | Path):
         raise
     except ConfigError as exc:  # a config.toml that no longer validates
         raise RunDirError(f"{d}/config.toml: not a valid training configuration ({exc})") from None
+
+
+def run_cpg_settings(cpg: str | Path) -> dict[str, Any] | None:
+    """``{"mode", "control_rate_hz"}`` of the training run whose ``config.toml`` lies beside the
+    CPG file ``cpg`` (a run's ``cpg_best.toml`` or ``cpg_learned.toml``), or None when there is no
+    such run (a preset, or a file elsewhere): how ``mubot simulate --cpg`` reruns that run's rollouts."""
+    path = Path(cpg)
+    if path.suffix != ".toml" or not path.is_file() or not (path.parent / "config.toml").is_file():
+        return None
+    where = path.parent / "config.toml"
+    try:
+        table = tomllib.loads(where.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise RunDirError(f"{where}: corrupt TOML ({exc})") from None
+    if "episodes" not in table or "optimizer" not in table:
+        return None  # a config.toml of something else, not a training run
+    mode = check_choice(table.get("mode", "in-loop"), f"{where}: mode", MODES)
+    rate = check_number(table.get("control_rate_hz", 20.0), f"{where}: control_rate_hz", minimum=0.0, strict_min=True)
+    return {"mode": mode, "control_rate_hz": rate}

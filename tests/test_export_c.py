@@ -137,8 +137,11 @@ def test_closed_loop_reference_is_the_matsuoka_equations(closed_loop):
         z = solve_ivp(rhs, (0.0, DT), z, method="DOP853", rtol=1e-10, atol=1e-12, args=(phi[k],)).y[:, -1]
         Z.append(z)
     ref = held_rollout(g, DT, ticks, 0.002, phi[:ticks], exp.voltage_limit)
+    ref_fine = held_rollout(g, DT, ticks, 0.001, phi[:ticks], exp.voltage_limit)
     ref_open = held_rollout(g, DT, ticks, 0.002, None, exp.voltage_limit)
-    assert np.abs(ref.z - np.array(Z)).max() < 2e-4  # RK4 at 2 ms (measured 4e-5)
+    err, err_fine = np.abs(ref.z - np.array(Z)).max(), np.abs(ref_fine.z - np.array(Z)).max()
+    # RK4 at 2 ms (measured 3.7e-4 on this run's angles) converging at its order (1 ms: 2.0e-5)
+    assert err < 5e-4 and err_fine < err / 10.0
     assert np.abs(ref_open.z - np.array(Z)).max() > 1e-2
 
 

@@ -19,7 +19,7 @@ import numba as nb
 import numpy as np
 
 from ..numerics import cholesky, jit, rk4_dense_weights
-from ..physics.kernel import F_LO, F_RES, F_STOPS, F_UP, NW, accel, coil, kinematics, mass_matrix
+from ..physics.kernel import F_LO, F_RES, F_STOPS, F_UP, F_VMAX, NW, accel, coil, kinematics, mass_matrix
 from ..physics.stops import SS_LAM, lock_joints, stop_scratch_rows
 from .controllers import dispatch
 
@@ -34,7 +34,18 @@ R_K1Q, R_K1V, R_K1Z, R_K1E = 3, 7, 11, 15  # stage derivatives k1..k4: rows R_K1
 R_V, R_CUR, R_PHI = 19, 20, 21
 R_Q1, R_QD1, R_Z1, R_E1 = 22, 23, 24, 25  # end of the step being tried
 R_MU1, R_MU4 = 26, 27  # push of each locked joint's stop at the first and last stage
-NS = 28
+R_VS1 = 28  # the joint commands of stages 1..4: rows R_VS1 + 0..3
+R_ZT, R_VT, R_G = 32, 33, 34  # controller state, commands and clip margins at a θ of the tried step
+R_GA, R_GB = 35, 36  # the clip margins at the ends of a sampled interval
+R_ZK1 = 37  # stage derivatives of the controller alone (rows R_ZK1 + 0..3), its stage state, joint angles
+R_ZST, R_PHS = 41, 42
+NS = 43
+#: samples of a step's continuous extension on which a command's crossing of the actuator's
+#: clip is looked for (between them, by bisection)
+CLIP_SAMPLES = 8
+#: |V| within this share of the clip at a stage: the step is searched for a crossing (a graze
+#: that rises above the clip between two stages)
+CLIP_NEAR = 0.02
 #: most stop events (impacts) resolved inside one step before falling back to projection
 MAX_EVENTS_PER_JOINT = 4
 #: after an impact, joints leaving their stop slower than this (rad/s) stay in resting contact
@@ -56,7 +67,7 @@ _F = nb.float64
 def _deriv(P, kind, row, steps_per_cmd, t, step, q, qd, z, lock, release, S, r, W, M, SS):  # pragma: no cover
     """Stage derivative r (0..3) of (q, q̇, z, E) into the rows R_K1x + r of S."""
     nj = q.shape[0] - 3
-    V = S[R_V]
+    V = S[R_VS1 + r]
     cur = S[R_CUR]
     qdd = S[R_K1V + r, : q.shape[0]]  # exact length: lock_joints sizes itself from it
     dispatch.command(kind, row, z, t, step, steps_per_cmd, nj, V)
@@ -123,15 +134,50 @@ def _rk4(P, kind, row, steps_per_cmd, t, step, h, q, qd, z, e, lock, release, S,
 
 
 @jit()
-def _advance_dense(S, q, qd, z, e, h, frac):  # pragma: no cover - compiled
+def _advance_controller(kind, row, z, S, h, frac, q):  # pragma: no cover - compiled
+    """The controller state to t + θh (θ = ``frac``) by a fresh RK4 step of its own equations,
+    with the joint angles it feeds back taken from the body's continuous extension (``q``: the
+    body at the start of the tried step).
+
+    The extension is only third order and its error grows as (hλ)⁴ with the controller's
+    fastest rate λ: a Matsuoka neuron of τ = 5 ms has λ ≈ 500 s⁻¹, so at every event the
+    extension put an error of ~1e-4 into the CPG's state at 2 ms (and 2e-5 at 0.5 ms: the
+    coupled loop converged no faster than first order). A step of the network alone costs a
+    fraction of a body evaluation."""
+    nz = z.shape[0]
+    nj = q.shape[0] - 3
+    zs = S[R_ZST, :nz]
+    phi = S[R_PHS]
+    hf = frac * h
+    for r in range(4):
+        c = 0.0 if r == 0 else (0.5 * hf if r < 3 else hf)
+        b1, b2, b4 = rk4_dense_weights(c / h)
+        for k in range(nj):
+            a0 = 2 + k
+            a1 = 3 + k
+            d0 = b1 * S[R_K1Q, a0] + b2 * (S[R_K1Q + 1, a0] + S[R_K1Q + 2, a0]) + b4 * S[R_K1Q + 3, a0]
+            d1 = b1 * S[R_K1Q, a1] + b2 * (S[R_K1Q + 1, a1] + S[R_K1Q + 2, a1]) + b4 * S[R_K1Q + 3, a1]
+            phi[k] = q[a1] - q[a0] + h * (d1 - d0)
+        for i in range(nz):
+            zs[i] = z[i] if r == 0 else z[i] + c * S[R_ZK1 + r - 1, i]
+        dispatch.derivative(kind, row, zs, phi, S[R_ZK1 + r])
+    w = hf / 6.0
+    for i in range(nz):
+        z[i] += w * (S[R_ZK1, i] + 2.0 * S[R_ZK1 + 1, i] + 2.0 * S[R_ZK1 + 2, i] + S[R_ZK1 + 3, i])
+
+
+@jit()
+def _advance_dense(kind, row, S, q, qd, z, e, h, frac):  # pragma: no cover - compiled
     """Move the state to t + θh on the tried step's continuous extension: an event inside a step
-    costs no extra evaluation, at the integrator's own order of accuracy."""
+    costs no extra evaluation of the body, at the integrator's own order of accuracy; a
+    controller with a state of its own takes a fresh step of its own equations instead
+    (:func:`_advance_controller`)."""
+    if dispatch.has_state(kind):
+        _advance_controller(kind, row, z, S, h, frac, q)
     b1, b2, b4 = rk4_dense_weights(frac)
     for i in range(q.shape[0]):
         q[i] += h * (b1 * S[R_K1Q, i] + b2 * (S[R_K1Q + 1, i] + S[R_K1Q + 2, i]) + b4 * S[R_K1Q + 3, i])
         qd[i] += h * (b1 * S[R_K1V, i] + b2 * (S[R_K1V + 1, i] + S[R_K1V + 2, i]) + b4 * S[R_K1V + 3, i])
-    for i in range(z.shape[0]):
-        z[i] += h * (b1 * S[R_K1Z, i] + b2 * (S[R_K1Z + 1, i] + S[R_K1Z + 2, i]) + b4 * S[R_K1Z + 3, i])
     for k in range(e.shape[0]):
         e[k] += h * (b1 * S[R_K1E, k] + b2 * (S[R_K1E + 1, k] + S[R_K1E + 2, k]) + b4 * S[R_K1E + 3, k])
 
@@ -258,6 +304,79 @@ def _first_release(S, lock):  # pragma: no cover - compiled
     return best
 
 
+@jit(inline=True)
+def _clip_margins(P, kind, row, steps_per_cmd, t, step, z, S, h, frac, nj):  # pragma: no cover - compiled
+    """|V_k| − V_max,k of the commands at θ = ``frac`` of the tried step (the controller state on
+    its continuous extension) into S[R_G]."""
+    nz = z.shape[0]
+    zt = S[R_ZT, :nz]
+    b1, b2, b4 = rk4_dense_weights(frac)
+    for i in range(nz):
+        zt[i] = z[i] + h * (b1 * S[R_K1Z, i] + b2 * (S[R_K1Z + 1, i] + S[R_K1Z + 2, i]) + b4 * S[R_K1Z + 3, i])
+    V = S[R_VT]
+    dispatch.command(kind, row, zt, t + frac * h, step, steps_per_cmd, nj, V)
+    for k in range(nj):
+        S[R_G, k] = abs(V[k]) - P[F_VMAX, k]
+
+
+@jit()
+def _first_clip(P, kind, row, steps_per_cmd, t, step, z, S, h, s_min, nj):  # pragma: no cover - compiled
+    """Earliest fraction θ ∈ (s_min, 1] of the tried step at which a joint's command crosses its
+    actuator's clip ±V_max (into or out of it); 2.0 if none. The joint index goes to S[R_PHI, 2].
+
+    The clip is a kink of the body's right-hand side (the applied voltage stops following the
+    command), across which RK4 is only second order: unlocated, it was the largest error of a
+    step under a clipped command (docs/physics.md, "Time step"). A step is searched when its
+    stage commands straddle the clip or come within CLIP_NEAR of it; the commands are sampled on
+    the continuous extension and the first sign change of |V| − V_max is bisected."""
+    if not dispatch.continuous_command(kind):
+        return 2.0
+    near = False
+    for k in range(nj):
+        vmax = P[F_VMAX, k]
+        g1 = abs(S[R_VS1, k]) - vmax
+        g2 = abs(S[R_VS1 + 1, k]) - vmax
+        g3 = abs(S[R_VS1 + 2, k]) - vmax
+        g4 = abs(S[R_VS1 + 3, k]) - vmax
+        lo = min(min(g1, g2), min(g3, g4))
+        hi = max(max(g1, g2), max(g3, g4))
+        if (lo <= 0.0 <= hi) or min(abs(lo), abs(hi)) < CLIP_NEAR * vmax:
+            near = True
+            break
+    if not near:
+        return 2.0
+    _clip_margins(P, kind, row, steps_per_cmd, t, step, z, S, h, 0.0, nj)
+    for k in range(nj):
+        S[R_GB, k] = S[R_G, k]
+    for i in range(1, CLIP_SAMPLES + 1):
+        a = (i - 1) / CLIP_SAMPLES
+        b = i / CLIP_SAMPLES
+        _clip_margins(P, kind, row, steps_per_cmd, t, step, z, S, h, b, nj)
+        for k in range(nj):
+            S[R_GA, k] = S[R_GB, k]
+            S[R_GB, k] = S[R_G, k]
+        best = 2.0
+        for k in range(nj):
+            pos_a = S[R_GA, k] > 0.0
+            if pos_a == (S[R_GB, k] > 0.0):
+                continue
+            lo_s = a
+            hi_s = b
+            for _ in range(36):
+                sm = 0.5 * (lo_s + hi_s)
+                _clip_margins(P, kind, row, steps_per_cmd, t, step, z, S, h, sm, nj)
+                if (S[R_G, k] > 0.0) == pos_a:
+                    lo_s = sm
+                else:
+                    hi_s = sm
+            if s_min < hi_s < best:
+                best = hi_s
+                S[R_PHI, 2] = k
+        if best <= 1.0:
+            return best
+    return 2.0
+
+
 @jit()
 def _take_tried(S, q, qd, z, e):  # pragma: no cover - compiled
     """Accept the tried step: the state becomes the end of it (rows R_Q1.. of S)."""
@@ -355,8 +474,12 @@ def _step(P, kind, row, steps_per_cmd, dt, step, max_events, stops, q, qd, z, e,
             s_hit = _first_crossing(P, q, S, h_left, lock)
             s_rel = _first_release(S, lock)
         s_kink = dispatch.first_event(kind, row, z, S[R_Z1], S[R_K1Z : R_K1Z + 4], h_left, 1e-9 / h_left)
+        s_clip = _first_clip(P, kind, row, steps_per_cmd, t, step, z, S, h_left, 1e-9 / h_left, q.shape[0] - 3)
+        if s_clip < s_kink:
+            s_kink = s_clip
         if s_kink < s_hit and s_kink < s_rel and s_kink <= 1.0 and events < max_events:
-            # RK4 across a kink is only second order: integrate up to it afresh, go on from it
+            # RK4 across a kink (of the controller's right-hand side, or the clip of a command) is
+            # only second order: integrate up to it afresh, go on from it
             h1 = s_kink * h_left
             if not _rk4(P, kind, row, steps_per_cmd, t, step, h1, q, qd, z, e, lock, release, S, Wk, M, SS):
                 return t + h1
@@ -365,13 +488,13 @@ def _step(P, kind, row, steps_per_cmd, dt, step, max_events, stops, q, qd, z, e,
         elif s_rel < s_hit and s_rel <= 1.0 and events < max_events:
             # a stop lets go inside the step: move to that moment, free the joint
             h1 = s_rel * h_left
-            _advance_dense(S, q, qd, z, e, h_left, s_rel)
+            _advance_dense(kind, row, S, q, qd, z, e, h_left, s_rel)
             lock[int(S[R_PHI, 1])] = 0.0
             release = 1
         elif s_hit <= 1.0 and events < max_events:
             # a free joint reaches its stop: move to that moment, resolve the impact
             h1 = s_hit * h_left
-            _advance_dense(S, q, qd, z, e, h_left, s_hit)
+            _advance_dense(kind, row, S, q, qd, z, e, h_left, s_hit)
             _impact(P, q, qd, int(S[R_PHI, 0]), lock, Wk, M, SS)
             # the rest of the step starts with the acceleration-level problem (stage 1 of the
             # next try): a joint the stop no longer pushes leaves at once, also after an impact
@@ -441,7 +564,8 @@ def _rollout_b(b, models, kind, rows, steps_per_cmd, dt, n_rec, steps_per_rec, s
     for k in range(nj):
         if P[F_STOPS, k] != 0.0:
             stops = True
-    max_events = MAX_EVENTS_PER_JOINT * nj + dispatch.max_events(kind, row)
+    # each joint's command may enter and leave its clip within a step
+    max_events = MAX_EVENTS_PER_JOINT * nj + dispatch.max_events(kind, row) + 2 * nj
     t_div = st.t_diverged[b] if st.diverged[b] else -1.0  # a rollout diverged in an earlier call stays frozen
     for r in range(n_rec + 1):
         if r > 0 and t_div < 0.0:

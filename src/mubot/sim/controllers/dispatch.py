@@ -13,7 +13,7 @@ from .schedule import command as schedule_command
 from .sine import KIND as SINE
 from .sine import command as sine_command
 
-__all__ = ["command", "derivative", "first_event", "max_events", "has_state"]
+__all__ = ["command", "continuous_command", "derivative", "first_event", "max_events", "has_state"]
 
 
 @jit(inline=True)
@@ -31,6 +31,14 @@ def command(kind, row, z, t, step, steps_per_cmd, nj, V):  # pragma: no cover - 
 def has_state(kind):  # pragma: no cover - compiled
     """Whether the kind integrates a state of its own with the body."""
     return kind == matsuoka.KIND
+
+
+@jit(inline=True)
+def continuous_command(kind):  # pragma: no cover - compiled
+    """Whether the kind's commands change inside a physics step (a sampled schedule's do not:
+    its steps end on its control periods), so that their crossings of the actuator's clip are
+    events the step is cut at."""
+    return kind != SCHEDULE
 
 
 @jit(inline=True)

@@ -1,0 +1,52 @@
+"""Converged by construction: the reported speed of a gait is the time step's limit for its initial
+state (docs/physics.md, "Time step"), also for gaits whose start-up transient is clipped by the
+actuator and hits the stops many times at once."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from mubot.cpg import cpg_controller_from_spec
+from mubot.robot import load_robot
+from mubot.sim import SimConfig, simulate, sine
+
+DATA = Path(__file__).parent / "data"
+
+
+def _speed(robot, controller, dt: float, duration: float = 11.0) -> float:
+    rec = simulate(robot, controller, SimConfig(duration=duration, dt=dt), record="minimal")
+    return float(rec.metrics(window=(duration - 3.0, duration))["mean_forward_speed_m_s"][0])
+
+
+def test_seed41_wave_gait_is_the_same_gait_at_the_default_step_and_a_quarter_of_it():
+    """`mubot train wave-trial1 --seed 41` learned this CPG; at 2 ms its rollout from rest fell
+    into a second, faster periodic gait (0.3670 m/s) that no finer step reproduces (0.2877 m/s at
+    1, 0.5 and 0.25 ms and with the event-driven reference): the command's crossings of the 15 V
+    clip were not located, and RK4 across them is second order."""
+    robot = load_robot("mubot-5")
+    ctl, _ = cpg_controller_from_spec(DATA / "wave-trial1-seed41.toml", robot.n_segments - 1)
+    v2, v05 = _speed(robot, ctl, 0.002), _speed(robot, ctl, 0.0005)
+    assert abs(v05 - 0.2877) < 5e-4  # the dt -> 0 limit the issue measured independently
+    assert abs(v2 - v05) / v05 < 1e-3  # within 0.1 % (measured 0.007 %); 27 % before the fix
+
+
+def test_joint_angles_converge_at_fourth_order_through_a_clipped_start():
+    """Pointwise over the start-up transient (a ~55 V command spike clipped at 15 V, joints on
+    their stops): halving the step divides the error by about 2⁴ (it was about 2¹ with the clip
+    crossings and the CPG's state at events taken from the continuous extension)."""
+    robot = load_robot("mubot-5")
+    ctl, _ = cpg_controller_from_spec(DATA / "wave-trial1-seed41.toml", robot.n_segments - 1)
+    recs = {dt: simulate(robot, ctl, SimConfig(duration=0.1, dt=dt, record_rate=500.0)) for dt in (0.002, 0.001, 0.000125)}
+    ref = recs[0.000125].joint_angles[0]
+    e2, e1 = (np.abs(recs[dt].joint_angles[0] - ref).max() for dt in (0.002, 0.001))
+    assert np.abs(ref).max() > 0.16  # the joints reached their stops (0.169 rad)
+    assert e1 < e2 / 8.0 and e2 < 1e-5
+
+
+def test_a_sine_commanded_above_the_clip_converges():
+    """A sine commanded at 22 V (clipped to 15 V: a squarer wave), 10 Hz, lag 1.35 rad."""
+    robot = load_robot("mubot-5")
+    v = [_speed(robot, sine(22.0, 10.0, 1.35), dt) for dt in (0.002, 0.0005)]
+    assert abs(v[0] - v[1]) / v[1] < 1e-4  # measured 1.7e-5 (1.1e-4 before the clip was located)

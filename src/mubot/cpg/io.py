@@ -245,19 +245,20 @@ def write_cpg_toml(path: str | Path, spec: CPGSpec, **overrides: Any) -> Path:
 
 def cpg_controller_from_spec(spec: str | Path | CPGSpec, n_joints: int, vectors: np.ndarray | None = None,
                              mode: str = "in-loop", duration: float | None = None, control_rate: float = 20.0,
-                             dt: float = 2e-3) -> tuple[ControllerBatch, CPGSpec]:
+                             dt: float = 2e-3, ramp_s: float = 0.0) -> tuple[ControllerBatch, CPGSpec]:
     """(controller, spec) for a robot with ``n_joints`` joints; ``vectors`` (B, d) override the
     spec's parameters (default: one rollout at the spec's values). ``mode`` (MODES): ``in-loop``,
     the network advancing with the body; ``precomputed``, the thesis's way (ch. 2): solved alone
     for ``duration`` s at min(``dt``, 1 ms) and held at ``control_rate`` Hz (as
-    :func:`~mubot.cpg.integration.cpg_rollout`)."""
+    :func:`~mubot.cpg.integration.cpg_rollout`). ``ramp_s`` (s): the soft start
+    (:func:`mubot.cpg.cpg_controller`)."""
     check_choice(mode, "mode", MODES)
     s = load_cpg(spec).resized(n_joints)
     assert s.space is not None
     v = s.space.defaults()[None] if vectors is None else s.space.check(vectors)
     nets = [s.space.network(x) for x in v]
     if mode == "in-loop":
-        return cpg_controller(nets, n_joints), s
+        return cpg_controller(nets, n_joints, ramp_s), s
     if duration is None:
         raise ConfigError("duration: the precomputed mode needs the rollout's duration")
-    return precomputed_controller(nets, n_joints, duration, control_rate=control_rate, dt=min(dt, 1e-3)), s
+    return precomputed_controller(nets, n_joints, duration, control_rate=control_rate, dt=min(dt, 1e-3), ramp_s=ramp_s), s

@@ -18,6 +18,10 @@ time settings, the fluid, the optimizer and the reward::
     [optimizer]  name = "pgpe", rollouts, alpha_mu, alpha_sigma, sampling, symmetric, baseline, ...
     [reward]     preset = "thesis-trial1"  (or terms = [...], divergence_penalty)
     [backend]    kind = "local" | "ray", actors, address  (where rollouts run; never their numbers)
+    [evaluation] starts, aggregate = "mean" | "min", ramp_s, state_perturbation, pose_perturbation_rad,
+                 seed  (the robust objective: each reward over K perturbed starts, a soft start)
+    [verification] starts, state_perturbation, pose_perturbation_rad, seed, tolerance  (how the
+                 answer is checked at the end: dt/2, dt/4, perturbed starts; mubot.train.evaluation)
 
 ``config.toml`` in a run directory is the fully resolved form (robot and CPG inline), so a run
 reruns from its directory alone.
@@ -41,11 +45,12 @@ from ..rewards import Reward, reward_from_spec
 from ..robot import PRESETS as ROBOT_PRESETS
 from ..robot import Robot, robot_from_dict
 from ..sim import SimConfig, sim_config_from_dict
+from .evaluation import EvaluationSettings, VerificationSettings, evaluation_from_dict, verification_from_dict
 
 __all__ = ["TrainConfig", "Backend", "load_train_config", "list_presets", "apply_overrides", "set_values", "resolve"]
 
 _TOP = ("name", "description", "base", "seed", "episodes", "robot", "cpg", "layout", "mode", "control_rate_hz",
-        "sim", "fluid", "optimizer", "reward", "backend")
+        "sim", "fluid", "optimizer", "reward", "backend", "evaluation", "verification")
 #: where an episode's rollouts run: this process (its threads), or Ray actors (mubot.cluster)
 BACKENDS = ("local", "ray")
 
@@ -179,6 +184,8 @@ class TrainConfig:
     reward: Reward
     table: dict  # the resolved TOML table (written as config.toml)
     backend: Backend = Backend()
+    evaluation: EvaluationSettings = EvaluationSettings()
+    verification: VerificationSettings = VerificationSettings()
 
     def to_toml(self) -> str:
         return tomli_w.dumps(self.table)
@@ -238,6 +245,8 @@ def resolve(data: dict) -> TrainConfig:
     reward = reward_from_spec(data.get("reward", "thesis-trial1"))
     reward.check_duration(sim.duration)
     backend = backend_from_dict(data.get("backend"))
+    evaluation = evaluation_from_dict(data.get("evaluation"))
+    verification = verification_from_dict(data.get("verification"))
     # everything the run will build, checked now rather than after the training: the voltage
     # table at the control rate (and, precomputed, the CPG's own grid)
     for dt in (sim.dt, min(sim.dt, 1e-3)) if mode == "precomputed" else (sim.dt,):
@@ -262,5 +271,10 @@ def resolve(data: dict) -> TrainConfig:
     }
     if backend != Backend():
         table["backend"] = backend.to_dict()
+    # written only where set: the configurations (and checkpoints) of runs without them keep their bytes
+    if evaluation != EvaluationSettings():
+        table["evaluation"] = evaluation.to_dict()
+    if verification != VerificationSettings():
+        table["verification"] = verification.to_dict()
     return TrainConfig(name, table["description"], seed, episodes, robot, spec, spec.space, mode, rate, sim,
-                       fluid, opt_name, opt, reward, table, backend)
+                       fluid, opt_name, opt, reward, table, backend, evaluation, verification)

@@ -13,6 +13,7 @@ import time
 import tomllib
 from collections.abc import Callable
 from dataclasses import dataclass
+from dataclasses import fields as dataclass_fields
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
@@ -23,13 +24,14 @@ import scipy
 import tomli_w
 
 from ..version import __version__
-from ..cpg import CPGRollout, cpg_rollout, gait_stats, write_cpg_toml
+from ..cpg import CPGRollout, Start, cpg_controller, cpg_rollout, gait_stats, write_cpg_toml
 from ..errors import ConfigError, RunDirError
 from ..optim import Optimizer
 from ..sim import SimConfig
 from ..sim.config import whole_multiple
 from ..sim.io import write_joint_angles_csv, write_voltages_csv
 from .config import TrainConfig
+from .evaluation import aggregate, perturbed_starts
 from .identity import check_identity, identity_fields
 from .rundir import MetricsLog, RunLock, read_json, write_atomic, write_json
 from .runfiles import checked_checkpoint, checked_state
@@ -60,11 +62,43 @@ Evaluator = Callable[["TrainConfig", np.ndarray], Evaluation]
 
 
 def evaluate(cfg: TrainConfig, X: np.ndarray, record: str = "minimal", sim: SimConfig | None = None) -> Evaluation:
-    """Simulate the networks of the parameter vectors X (B, d) and score them."""
+    """Simulate the networks of the parameter vectors X (B, d) and score them, as ``[evaluation]``
+    says: each from its K starts (their rewards and metrics aggregated; the rollout kept is each
+    vector's start 0, or its worst start under ``aggregate = "min"``) with the soft start."""
+    ev = cfg.evaluation
+    k = ev.starts
+    start = Start(ramp_s=ev.ramp_s)
+    if k > 1:
+        dz, pose = perturbed_starts(cfg.robot, n_cpg_states(cfg), k, ev.perturbation)
+        X = np.repeat(np.asarray(X, dtype=float), k, axis=0)
+        start = Start(ev.ramp_s, np.tile(dz, (X.shape[0] // k, 1)), np.tile(pose, (X.shape[0] // k, 1)))
     roll = cpg_rollout(cfg.robot, cfg.space, X, sim or cfg.sim, mode=cfg.mode, control_rate=cfg.control_rate,
-                       fluid=cfg.fluid, record=record)
+                       fluid=cfg.fluid, record=record, start=start)
     rec = roll.recording
-    return Evaluation(cfg.reward(rec), rec.metrics(cfg.reward.window(cfg.sim.duration)), roll, rec.t_diverged)
+    rewards, metrics = cfg.reward(rec), rec.metrics(cfg.reward.window(cfg.sim.duration))
+    if k == 1:
+        return Evaluation(rewards, metrics, roll, rec.t_diverged)
+    rewards, metrics, rows = aggregate(rewards, metrics, k, ev.aggregate)
+    t_div = np.nanmin(np.where(np.isnan(rec.t_diverged), np.inf, rec.t_diverged).reshape(-1, k), axis=1)
+    return Evaluation(rewards, metrics, _rows_of(roll, rows), np.where(np.isinf(t_div), np.nan, t_div))
+
+
+def n_cpg_states(cfg: TrainConfig) -> int:
+    """The number of states (x, x', interneurons included) of the configuration's CPG."""
+    return int(cpg_controller([cfg.space.network(cfg.space.defaults())], cfg.robot.n_joints).z0.shape[1])
+
+
+def _rows_of(roll: CPGRollout, rows: np.ndarray) -> CPGRollout:
+    """The rollouts ``rows`` of a batch's recording (the one start that stands for each vector)."""
+    rec = roll.recording
+    keep = {f.name: getattr(rec, f.name) for f in dataclass_fields(rec)}
+    for name in ("q", "qd", "z", "command", "voltage", "current", "torque", "energy", "max_abs_joint_angle",
+                 "diverged", "t_diverged"):
+        if keep.get(name) is not None:
+            keep[name] = keep[name][rows]
+    z = roll.cpg_z[rows] if roll.cpg_z.shape[0] else roll.cpg_z
+    v = roll.cpg_voltage[rows] if roll.cpg_voltage.shape[0] else roll.cpg_voltage
+    return CPGRollout(type(rec)(**keep), roll.cpg_t, z, v, roll.mode)
 
 
 def _columns(names: list[str]) -> list[str]:

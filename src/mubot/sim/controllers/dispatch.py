@@ -25,6 +25,7 @@ def command(kind, row, z, t, step, steps_per_cmd, nj, V):  # pragma: no cover - 
         sine_command(row, t, nj, V)
     elif kind == matsuoka.KIND:
         matsuoka.command(row, z, V)
+        matsuoka.ramp(row, t, V)
 
 
 @jit(inline=True)

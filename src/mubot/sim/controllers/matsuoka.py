@@ -8,10 +8,13 @@ A network of n neurons with state x, adaptation x' and output y = max(0, x):
 
 C is the connection matrix, positive for inhibition (negative entries excite); F feeds the joint
 angles φ_k back into the inputs (closed loop; zero for the thesis). The joint commands are
-V = O y (V). State z = (x_1..x_n, x'_1..x'_n).
+V = r(t) O y (V), r the soft start: with a ramp of T_r > 0 s, r(t) = 6s⁵ − 15s⁴ + 10s³ for
+s = t/T_r < 1, then 1 (C², so RK4 keeps its order through it; T_r = 0: r ≡ 1, the thesis's
+switch-on). State z = (x_1..x_n, x'_1..x'_n).
 
 Row layout: ``(n, n_joints)`` then the blocks of :func:`offsets` — τ_r, τ_a, b, s (per neuron),
-C (n×n, row-major), F (n×n_joints), O (n_joints×n); :func:`layout` gives them as slices.
+C (n×n, row-major), F (n×n_joints), O (n_joints×n), the ramp T_r (s, one value);
+:func:`layout` gives them as slices.
 """
 
 from __future__ import annotations
@@ -20,12 +23,12 @@ import numpy as np
 
 from ...numerics import jit, rk4_dense_weights
 
-__all__ = ["KIND", "BLOCKS", "offsets", "layout", "row_length", "derivative", "command", "first_kink", "max_events",
-           "integrate_network"]
+__all__ = ["KIND", "BLOCKS", "offsets", "layout", "row_length", "derivative", "command", "ramp", "first_kink",
+           "max_events", "integrate_network"]
 
 KIND = 2
 #: the blocks of a row, in the order of :func:`offsets`
-BLOCKS = ("tau_r", "tau_a", "b", "s", "C", "F", "O")
+BLOCKS = ("tau_r", "tau_a", "b", "s", "C", "F", "O", "ramp")
 
 
 @jit()
@@ -38,7 +41,8 @@ def offsets(n, nj):  # pragma: no cover - compiled
     o_c = o_s + n
     o_f = o_c + n * n
     o_o = o_f + n * nj
-    return o_tr, o_ta, o_b, o_s, o_c, o_f, o_o, o_o + nj * n
+    o_r = o_o + nj * n
+    return o_tr, o_ta, o_b, o_s, o_c, o_f, o_o, o_r, o_r + 1
 
 
 def layout(n: int, n_joints: int) -> dict[str, slice]:
@@ -56,7 +60,7 @@ def derivative(row, z, phi, zd):  # pragma: no cover - compiled
     """ż for z = (x, x') into ``zd``; ``phi`` the joint angles (rad) for the feedback F."""
     n = int(row[0])
     nj = int(row[1])
-    o_tr, o_ta, o_b, o_s, o_c, o_f, _, _ = offsets(n, nj)
+    o_tr, o_ta, o_b, o_s, o_c, o_f, _, _, _ = offsets(n, nj)
     for i in range(n):
         acc = row[o_s + i] - z[i] - row[o_b + i] * z[n + i]
         for j in range(n):
@@ -90,6 +94,20 @@ def command(row, z, V):  # pragma: no cover - compiled
                 if xj > 0.0:
                     acc += g * xj
         V[k] = acc
+
+
+@jit()
+def ramp(row, t, V):  # pragma: no cover - compiled
+    """The soft start: V scaled by r(t) (module docstring) while t < T_r (s); nothing after, or
+    when T_r = 0."""
+    n = int(row[0])
+    nj = int(row[1])
+    T = row[offsets(n, nj)[7]]
+    if T > 0.0 and t < T:
+        s = t / T if t > 0.0 else 0.0
+        r = s * s * s * (10.0 + s * (-15.0 + 6.0 * s))
+        for k in range(nj):
+            V[k] *= r
 
 
 @jit()

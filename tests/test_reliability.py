@@ -81,6 +81,9 @@ def _cases(run: Path):
         (["calibrate", "meas.csv", "--fit", "c_d", "--out", f"{READ_ONLY}/r.toml"], "/sys is not writable"),
         (["calibrate", "not_utf8.csv", "--fit", "c_d"], "not UTF-8 text"),
         (["calibrate", "meas.csv", "--fit", "mass"], "fit: unknown parameter 'mass'"),
+        (["verify", bad], "invalid TOML"),
+        (["verify", "broken_run"], "checkpoint.json: expected a JSON object"),
+        (["verify", "thesis-table-4-1", "--duration", "0"], "--duration: must be > 0"),
     ]
 
 
@@ -98,7 +101,7 @@ def test_every_command_answers_bad_input_in_one_line_and_writes_nothing(run_dir,
     (tmp_path / "theirs").mkdir()
     (tmp_path / "theirs" / "notes.txt").write_text("mine")
     cases = _cases(run_dir)
-    assert {argv[0] for argv, _ in cases} == {"robots", "simulate", "cpg", "train", "report", "animate", "calibrate"}
+    assert {argv[0] for argv, _ in cases} == {"robots", "simulate", "cpg", "train", "report", "animate", "calibrate", "verify"}
     for argv, message in cases:
         _one_line_exit_2(argv, capsys, tmp_path, message)
     assert (tmp_path / "theirs" / "notes.txt").read_text() == "mine"

@@ -191,8 +191,17 @@ def test_learned_cpg_files_of_a_wave_run_swim_the_learned_gait(tmp_path, capsys)
     u) are written beside the learned ones, so simulating the file gives final.json's speed."""
     d = tmp_path / "w"
     assert main(["train", "wave-trial1", "--episodes", "2", "--set", "optimizer.rollouts=3", "--set", "sim.duration_s=4.0",
-                 "--out", str(d), "--quiet"]) == 0
-    capsys.readouterr()
+                 "--out", str(d), "--quiet", "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    # the answer verified at the end: final.json's block, the summary's flags, the report's lines
+    block = json.loads((d / "final.json").read_text())["verification"]
+    assert block["dt_s"] == [0.002, 0.001, 0.0005] and len(block["start_speeds_m_s"]) == 8
+    assert summary["dt_sensitive"] is block["dt_sensitive"] and summary["start_sensitive"] is block["start_sensitive"]
+    assert summary["final_speed_dt4_m_s"] == block["speeds_m_s"][2]
+    from mubot.report.run_report import make_report
+
+    rep = make_report(d)["summary"]
+    assert rep["dt_sensitive"] is block["dt_sensitive"] and rep["learned speed at dt/2, dt/4 (m/s)"] == block["speeds_m_s"][1:]
     assert tomllib.loads((d / "cpg_learned.toml").read_text())["parameters"]["u"] == 1.0
     assert main(["simulate", "--cpg", str(d / "cpg_learned.toml"), "--duration", "4", "--json"]) == 0
     speed = json.loads(capsys.readouterr().out)["mean_forward_speed_m_s"]

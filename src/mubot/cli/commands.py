@@ -21,6 +21,7 @@ HELP = {
     "ask": "the next parameter set of an external-reward run, as a CPG TOML, C module and voltage table",
     "tell": "the measured reward of an asked parameter set; the optimiser steps when a batch is whole",
     "export": "write a learned CPG as dependency-free C99 (mubot_cpg.h, mubot_cpg.c, a trace driver) for the robot's controller",
+    "verify": "re-simulate a run's answer or a CPG file at dt/2, dt/4 and from perturbed starts; flag dt_sensitive, start_sensitive",
 }
 
 
@@ -48,4 +49,5 @@ COMMANDS = {
     "learn": _lazy("learn_cmd"),
     "ask": _lazy("ask_cmd"),
     "tell": _lazy("tell_cmd"),
+    "verify": _lazy("verify_cmd"),
 }

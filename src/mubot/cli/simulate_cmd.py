@@ -41,6 +41,8 @@ def register(p: argparse.ArgumentParser) -> None:
                    help="with --cpg: in-loop (the CPG advances with the body) or precomputed (solved first and held at "
                         "--control-rate, 20 Hz by default, as the thesis did); default in-loop, or the mode of the run "
                         "whose config.toml lies beside the CPG file")
+    p.add_argument("--ramp", type=float, metavar="S",
+                   help="with --cpg: the soft start, the CPG output ramped in smoothly over S seconds (default 0)")
     p.add_argument("--heading", type=float, metavar="DEG",
                    help="with --cpg: steer onto this heading (deg, > 0 to the left) with the PD heading controller")
     p.add_argument("--heading-gains", metavar="KP,KD", help="the heading controller's gains (steer per rad, per rad/s; default 1,0.5)")
@@ -77,7 +79,8 @@ def _controller(args: argparse.Namespace, robot):
 
         mode, rate = cpg_mode(args)
         ctrl, spec = cpg_controller_from_spec(args.cpg, robot.n_joints, mode=mode, duration=args.duration,
-                                              control_rate=rate, dt=args.dt if args.dt is not None else DEFAULT_DT)
+                                              control_rate=rate, dt=args.dt if args.dt is not None else DEFAULT_DT,
+                                              ramp_s=0.0 if args.ramp is None else check_number(args.ramp, "--ramp", minimum=0.0))
         source = {"cpg": str(args.cpg), "mode": mode, **({"control_rate_hz": rate} if mode == "precomputed" else {})}
         return ctrl, source, ("cpg", spec, None)
     a, f, lag = parse_floats("10,3,0.8" if args.sine is None else args.sine, "--sine", 3)
@@ -112,6 +115,8 @@ def _checks(args: argparse.Namespace, cfg) -> tuple[tuple[float, float], Path | 
         check_number(args.control_rate, "--control-rate", minimum=0.0, strict_min=True)
     if args.mode is not None and not args.cpg:
         raise ConfigError("--mode: only with --cpg (in-loop or precomputed CPG)")
+    if args.ramp is not None and (not args.cpg or args.heading is not None):
+        raise ConfigError("--ramp: only with --cpg (and without --heading)")
     plot_in_out = None
     if args.out:
         writable_dir(args.out, "--out", empty=False)
@@ -162,6 +167,8 @@ def _write_out(d: Path, args: argparse.Namespace, rec, cfg, window, source: dict
         cmd += ["--cpg", "cpg.toml", "--mode", source["mode"]]
         if source["mode"] == "precomputed":
             cmd += ["--control-rate", repr(source["control_rate_hz"])]
+        if args.ramp is not None:
+            cmd += ["--ramp", repr(args.ramp)]
         if args.heading is not None:
             cmd += ["--heading", repr(args.heading)] + (["--heading-gains", args.heading_gains] if args.heading_gains else [])
     else:

@@ -108,6 +108,8 @@ def run(args: argparse.Namespace) -> int:
     except Interrupted as exc:
         sys.stderr.write(f"\nmubot train: {exc}\n")
         return 130
+    if summary.get("verification"):  # a flag of the end-of-run verification, said whatever the output
+        sys.stderr.write(f"mubot train: warning: the learned gait is {summary['verification']}\n")
     if args.json:
         emit(summary, True)
         return 0
@@ -116,6 +118,8 @@ def run(args: argparse.Namespace) -> int:
             ("final_speed_m_s", summary["final_speed_m_s"], "m/s"), ("improvement", summary["improvement"], "x"),
             ("best_speed_m_s", summary["best_speed_m_s"], "m/s"),
             ("final_power_per_actuator_w", summary["final_power_per_actuator_w"], "W"),
-            ("final_lateral_speed_m_s", summary["final_lateral_speed_m_s"], "m/s"), ("run_dir", summary["run_dir"], "")]
+            ("final_lateral_speed_m_s", summary["final_lateral_speed_m_s"], "m/s"),
+            ("final_speed_dt4_m_s", summary["final_speed_dt4_m_s"], "m/s"), ("dt_sensitive", summary["dt_sensitive"], ""),
+            ("start_sensitive", summary["start_sensitive"], ""), ("run_dir", summary["run_dir"], "")]
     emit(summary, False, rows)
     return 0

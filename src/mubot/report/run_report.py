@@ -16,10 +16,11 @@ from pathlib import Path
 import numpy as np
 
 from .. import outputs
-from ..cpg import CPGRollout, analyze, cpg_rollout
+from ..cpg import CPGRollout, Start, analyze, cpg_rollout
 from ..sim import SimConfig
 from ..train.config import TrainConfig
 from ..train.runfiles import RunFiles, open_run
+from ..train.verify import flag_line
 from . import figures
 from .style import plt
 
@@ -52,7 +53,8 @@ def load_run_rollout(run_dir: str | Path | RunFiles, which: str = "best-final", 
     p, label = run.parameters(which)
     x = np.array([p[n] for n in cfg.space.names])
     sim = SimConfig(duration=cfg.sim.duration, dt=cfg.sim.dt, record_rate=record_rate)
-    roll = cpg_rollout(cfg.robot, cfg.space, x[None], sim, mode=cfg.mode, control_rate=cfg.control_rate, fluid=cfg.fluid)
+    roll = cpg_rollout(cfg.robot, cfg.space, x[None], sim, mode=cfg.mode, control_rate=cfg.control_rate, fluid=cfg.fluid,
+                       start=Start(cfg.evaluation.ramp_s))
     return RunRollout(cfg, x, label, roll)
 
 
@@ -90,6 +92,7 @@ def _summary(run: RunFiles, rr: RunRollout, stats) -> dict:
             "learned power per actuator (W)": final["final"]["power_per_actuator_w"],
             "learned lateral speed (m/s)": final["final"]["lateral_speed_m_s"],
         })
+        summary.update(_verification_rows(final.get("verification")))
     else:
         last = {k: float(v[-1]) for k, v in run.metrics.items() if v.size}
         summary.update({"speed of the mean parameters, last episode (m/s)": last.get("mean_params_speed_m_s"),
@@ -97,6 +100,20 @@ def _summary(run: RunFiles, rr: RunRollout, stats) -> dict:
     summary["CPG frequency of the rollout shown (Hz)"] = stats.frequency_hz
     summary["phase lags between modules (rad)"] = [None if x is None else round(x, 3) for x in stats.phase_lags_rad]
     return summary
+
+
+def _verification_rows(block) -> dict:
+    """The report's lines of final.json's verification block (none for runs written before it)."""
+    if not isinstance(block, dict) or "speeds_m_s" not in block:
+        return {}
+    v = block["speeds_m_s"]
+    rows = {"learned speed at dt/2, dt/4 (m/s)": [v[1], v[2]], "dt_sensitive": bool(block.get("dt_sensitive")),
+            "speed spread over perturbed starts (m/s)": block.get("start_spread_m_s"),
+            "start_sensitive": bool(block.get("start_sensitive"))}
+    line = flag_line(block) if "dt_change" in block and "start_change" in block else None
+    if line:
+        rows["WARNING"] = f"the learned gait is {line}"
+    return rows
 
 
 def make_report(run_dir: str | Path, out_dir: str | Path | None = None, overwrite: bool = False) -> dict:

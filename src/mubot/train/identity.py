@@ -1,8 +1,8 @@
 """A run's identity: what a checkpoint must match before a run resumes from it.
 
 A checkpoint stores the configuration the run started with as written into its ``config.toml``
-(``identity``: every setting but the name, the description, the episode count and the backend,
-which change no number), the schema version of the run files (:data:`SCHEMA`) and a hash of
+(``identity``: every setting but the name, the description, the episode count, the backend and
+the end-of-run verification, which change no number), the schema version of the run files (:data:`SCHEMA`) and a hash of
 both (``config_sha``). Resuming resolves that stored table with this version of mubot and
 compares it with the configuration at hand, so a setting a later version adds with a default
 changes nothing, while a setting the user changed is refused, naming it.
@@ -28,7 +28,7 @@ __all__ = ["SCHEMA", "IGNORED", "identity_fields", "check_identity", "first_diff
 #: the run files' schema: 2 stores the configuration itself (1: a hash of the resolved table)
 SCHEMA = 2
 #: top-level settings that are not part of a run's identity
-IGNORED = ("name", "description", "episodes", "backend")
+IGNORED = ("name", "description", "episodes", "backend", "verification")
 
 
 def _identity_table(table: dict) -> dict:

@@ -33,6 +33,7 @@ from ..sim.io import write_joint_angles_csv, write_voltages_csv
 from .config import TrainConfig
 from .evaluation import aggregate, perturbed_starts
 from .identity import check_identity, identity_fields
+from .verify import Problem, flag_line, verify
 from .rundir import MetricsLog, RunLock, read_json, write_atomic, write_json
 from .runfiles import checked_checkpoint, checked_state
 
@@ -300,8 +301,11 @@ def _voltage_notes(cfg: TrainConfig) -> list[str]:
                      f"{d}` reproduces best.json's rollout")
         return notes
     fb = " with joint-angle feedback" if np.any(np.asarray(cfg.cpg.network.feedback_gain) != 0) else ""
+    ramp = f" --ramp {cfg.evaluation.ramp_s!r}" if cfg.evaluation.ramp_s > 0 else ""
+    starts = (f" (from rest: best.json's reward is the {cfg.evaluation.aggregate} over {cfg.evaluation.starts} starts)"
+              if cfg.evaluation.starts > 1 else "")
     notes.append(f"the CPG ran inside the time loop{fb}, continuously: replaying these samples held between rows does NOT "
-                 f"reproduce best.json's speed; `mubot simulate --cpg cpg_best.toml {d}` does")
+                 f"reproduce best.json's speed; `mubot simulate --cpg cpg_best.toml {d}{ramp}` does{starts}")
     return notes
 
 
@@ -346,6 +350,8 @@ def _finish(run: _Run, session: dict, t_start: float) -> dict:
                                        "note": "the rollout of highest reward; fastest_m_s is the fastest rollout seen"})
     write_cpg_toml(run_dir / "cpg_learned.toml", cfg.cpg, name=f"{cfg.name}-learned",
                    description=f"CPG learned by {cfg.name} ({cfg.episodes} episodes)", parameters=_learned_parameters(cfg, learned))
+    # the answer checked: at dt/2 and dt/4, and from perturbed starts
+    verification = verify(Problem.of(cfg), learned, cfg.verification)
     session["wall_time_s"] = time.perf_counter() - t_start
     session["finished"] = datetime.now(timezone.utc).isoformat(timespec="seconds")
     meta["episodes"] = cfg.episodes
@@ -354,7 +360,14 @@ def _finish(run: _Run, session: dict, t_start: float) -> dict:
     # final.json last: its presence (for this episode count) is what marks a run finished
     write_json(run_dir / "final.json", {"episodes": cfg.episodes, "initial": initial, "final": final,
                                         "window_s": cfg.reward.window(cfg.sim.duration), "improvement": _ratio(final["speed_m_s"], initial["speed_m_s"]),
-                                        "best_of_final_episode": {**last, "parameters": cfg.space.as_dict(np.asarray(last["parameters"]))}})
+                                        "best_of_final_episode": {**last, "parameters": cfg.space.as_dict(np.asarray(last["parameters"]))},
+                                        "verification": verification})
+    return _run_summary(run, final, verification)
+
+
+def _run_summary(run: _Run, final: dict, verification: dict) -> dict:
+    """What ``mubot train`` prints: the run's figures and its verification's flags."""
+    cfg, initial, best, meta = run.cfg, run.initial, run.best, run.meta
     return {
         "name": cfg.name,
         "episodes": cfg.episodes,
@@ -370,7 +383,11 @@ def _finish(run: _Run, session: dict, t_start: float) -> dict:
         "final_frequency_hz": final["gait"]["frequency_hz"],
         "final_phase_lags_rad": final["gait"]["phase_lags_rad"],
         "final_time_on_clip": final["gait"]["time_on_clip"],
-        "run_dir": str(run_dir),
+        "final_speed_dt4_m_s": verification["speeds_m_s"][2],
+        "dt_sensitive": verification["dt_sensitive"],
+        "start_sensitive": verification["start_sensitive"],
+        "verification": flag_line(verification),
+        "run_dir": str(run.run_dir),
     }
 
 

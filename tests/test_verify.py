@@ -1,9 +1,10 @@
 """Verification of answers (mubot verify, final.json's verification block) and the robust
 objective ([evaluation] starts, aggregate, ramp_s): issue 22.
 
-tests/data/seed41 is the learned CPG of ``mubot train wave-trial1 --seed 41`` and its body: from
-rest and switched on at once, at 2 ms it falls into a fast periodic gait and at <= 1 ms into a
-slow one (0.367 against 0.288 m/s over 11 s)."""
+tests/data/wave-trial1-seed41.toml is the learned CPG of ``mubot train wave-trial1 --seed 41`` (on
+mubot-5): from rest and switched on at once, it drives the body into one of two coexisting
+periodic gaits (0.367 and 0.288 m/s over 11 s), and which one depended on the time step until the
+integrator located the commands' clip crossings."""
 
 from __future__ import annotations
 
@@ -24,7 +25,7 @@ from mubot.train.evaluation import Perturbation, VerificationSettings, perturbed
 from mubot.train.loop import evaluate, n_cpg_states
 from mubot.train.verify import SPEED_FLOOR, Problem, verify
 
-SEED41 = Path(__file__).parent / "data" / "seed41"
+SEED41 = Path(__file__).parent / "data" / "wave-trial1-seed41.toml"
 
 
 def _speed(cpg, robot, duration: float, dt: float, ramp: float = 0.0) -> float:
@@ -45,8 +46,9 @@ def _verify_json(capsys, *argv: str) -> dict:
 def test_seed41_gait_is_verified_against_a_direct_resimulation(capsys):
     """The verify numbers are the CPG file simulated at dt, dt/2, dt/4 bit for bit, and the flag is
     the 1 % rule applied to them: whatever the integrator does with this gait (today's 2 ms step
-    lands in the other periodic gait: flagged), verify says what a direct re-simulation says."""
-    cpg, robot = str(SEED41 / "cpg_learned.toml"), str(SEED41 / "robot.toml")
+    landed in the other periodic gait before the clip crossings were located: flagged), verify
+    says what a direct re-simulation says."""
+    cpg, robot = str(SEED41), "mubot-5"
     out = _verify_json(capsys, cpg, "--robot", robot, "--duration", "4", "--starts", "0")
     assert out["dt_s"] == [0.002, 0.001, 0.0005]
     direct = [_speed(cpg, robot, 4.0, dt) for dt in out["dt_s"]]
@@ -63,10 +65,13 @@ def test_seed41_gait_is_verified_against_a_direct_resimulation(capsys):
 
 
 def test_a_coarse_step_is_flagged_and_a_fine_one_is_not(capsys):
-    coarse = _verify_json(capsys, "wave", "--duration", "4", "--dt", "0.01", "--starts", "0")
-    assert coarse["speeds_m_s"] == [_speed("wave", "mubot-5", 4.0, dt) for dt in (0.01, 0.005, 0.0025)]
-    assert coarse["dt_change"] > 0.01 and coarse["dt_sensitive"] is True
-    assert "dt_sensitive: 0.02072 m/s at dt = 0.01 s" in coarse["stderr"]
+    """RK4 at 20 ms (ten times the default step) against the same gait at 5 ms moves the speed by
+    several per cent: flagged, with the numbers on stderr; at 1 ms it moves by less than 1e-4."""
+    coarse = _verify_json(capsys, "wave", "--duration", "4", "--dt", "0.02", "--starts", "0")
+    v = [_speed("wave", "mubot-5", 4.0, dt) for dt in (0.02, 0.01, 0.005)]
+    assert coarse["speeds_m_s"] == v
+    assert coarse["dt_change"] > 0.02 and coarse["dt_sensitive"] is True
+    assert f"dt_sensitive: {v[0]:.4g} m/s at dt = 0.02 s, {v[2]:.4g} at dt/4" in coarse["stderr"]
     fine = _verify_json(capsys, "wave", "--duration", "4", "--dt", "0.001", "--starts", "0")
     assert fine["dt_change"] < 1e-4 and fine["dt_sensitive"] is False
     assert fine["stderr"] == ""
@@ -134,11 +139,11 @@ def test_soft_start_scales_the_command_smoothly():
     no feedback in the wave CPG), r = 6s⁵ − 15s⁴ + 10s³ rises from 0 to 1 with zero slope
     and curvature at both ends (C²: RK4 keeps its order), and the 55 V start-up spike of the
     seed-41 gait stays at the 15 V clip."""
-    ctrl0, _ = cpg_controller_from_spec(SEED41 / "cpg_learned.toml", 4)
-    ctrl1, _ = cpg_controller_from_spec(SEED41 / "cpg_learned.toml", 4, ramp_s=0.5)
+    ctrl0, _ = cpg_controller_from_spec(SEED41, 4)
+    ctrl1, _ = cpg_controller_from_spec(SEED41, 4, ramp_s=0.5)
     cfg = SimConfig(duration=1.0, dt=5e-4, record_rate=1000.0)
-    rec0 = simulate(SEED41 / "robot.toml", ctrl0, cfg)
-    rec1 = simulate(SEED41 / "robot.toml", ctrl1, cfg)
+    rec0 = simulate("mubot-5", ctrl0, cfg)
+    rec1 = simulate("mubot-5", ctrl1, cfg)
     # to the integrator's accuracy (the body's stop events cut the two runs' steps at other times)
     np.testing.assert_allclose(rec1.command[0], soft_start(rec1.t, 0.5)[:, None] * rec0.command[0], rtol=0, atol=0.01)
     assert np.abs(rec0.command[0]).max() > 50.0 and np.abs(rec1.command[0]).max() < 15.1

@@ -21,7 +21,8 @@ def register(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..cluster.tune import load_tune, run_tune
+    from ..cluster.ray_support import connect
+    from ..cluster.tune import check_out, load_tune, run_tune
 
     tune = load_tune(args.tune)
     check_int(args.workers, "--workers", minimum=1, maximum=10_000)
@@ -29,13 +30,22 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError("--address: only with --backend ray")
     out = Path(args.out or Path("tunes") / tune.name)
     writable_dir(out, "--out", empty=False)
+    check_out(out, tune)
+    if args.backend == "ray":  # joined now: an unreachable cluster is one line before any other output
+        connect(args.address, num_cpus=args.workers, field="--backend ray")
     if not args.json:
         print(f"mubot tune: {tune.name}: {tune.trials} trials of {tune.base} ({', '.join(d.key for d in tune.space)}) "
               f"-> {out}", file=sys.stderr)
+
+    def progress(number: int, outcome: str) -> None:
+        if not args.json:
+            print(f"mubot tune: trial {number}: {outcome}", file=sys.stderr, flush=True)
+
     try:
-        res = run_tune(tune, out, backend=args.backend, workers=args.workers, address=args.address)
+        res = run_tune(tune, out, backend=args.backend, workers=args.workers, address=args.address, progress=progress)
     except KeyboardInterrupt:
-        sys.stderr.write(f"\nmubot tune: interrupted; rerun the same command to continue the study in {out}\n")
+        sys.stderr.write(f"mubot tune: interrupted; the unfinished trial reruns when the same command continues the "
+                         f"study in {out}\n")
         return 130
     if args.json:
         emit(res, True)

@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import threading
 import time
-import tomllib
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import replace
@@ -21,6 +21,7 @@ import tomli_w
 
 from ..errors import ConfigError
 from ..plain import plain
+from ..presets import read_toml_file
 from ..train.config import resolve
 from ..train.rundir import RunLock, write_atomic
 from ..train.runfiles import is_finished
@@ -42,22 +43,41 @@ def run_point(table: dict, run_dir: str, threads: int) -> str:
     return run_dir
 
 
-def _prepare(sweep: Sweep, out: Path, resume: bool) -> None:
+def _watch_parent(parent: int) -> None:
+    """End this worker when the sweep's main process is gone (kill -9 leaves no one to stop the
+    pool): a daemon thread polls the parent's pid twice a second."""
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="mubot-parent-watch", daemon=True).start()
+
+
+def check_resume(out: Path, sweep: Sweep) -> None:
+    """Refuse, before anything is written, an ``out`` that does not hold this sweep."""
     spec = out / "sweep.toml"
+    if not out.is_dir():
+        raise ConfigError(f"--resume: {out} does not exist (start the sweep without --resume)")
+    if not spec.is_file():
+        raise ConfigError(f"--resume: {out} holds no sweep (no sweep.toml)")
+    if read_toml_file(spec, "--resume") != plain(sweep.source):
+        raise ConfigError(f"--resume: {out} was made by another sweep file than this one")
+
+
+def _prepare(sweep: Sweep, out: Path, resume: bool) -> None:
     if resume:
-        if not spec.is_file():
-            raise ConfigError(f"--resume: {out} holds no sweep (no sweep.toml)")
-        if tomllib.loads(spec.read_text(encoding="utf-8")) != plain(sweep.source):
-            raise ConfigError(f"--resume: {out} was made by another sweep file than this one")
+        check_resume(out, sweep)
         return
     (out / "runs").mkdir(parents=True, exist_ok=True)
-    write_atomic(spec, tomli_w.dumps(plain(sweep.source)))
+    write_atomic(out / "sweep.toml", tomli_w.dumps(plain(sweep.source)))
 
 
 def _local(jobs: list[tuple[Point, Path]], workers: int, done: Callable[[Point], None]) -> None:
     threads = max(1, (os.cpu_count() or 1) // workers)
     # spawn, not fork: a forked child of a process that ran Numba's threads can deadlock
-    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"), initializer=_watch_parent,
+                             initargs=(os.getpid(),)) as pool:
         futures = {pool.submit(run_point, p.table, str(d), threads): p for p, d in jobs}
         try:
             for f in as_completed(futures):
@@ -70,7 +90,6 @@ def _local(jobs: list[tuple[Point, Path]], workers: int, done: Callable[[Point],
 
 
 def _ray(jobs: list[tuple[Point, Path]], workers: int, address: str, done: Callable[[Point], None]) -> None:
-    connect(address, num_cpus=workers, field="--backend ray")
     task = ray.remote(num_cpus=1)(run_point)
     refs = {task.remote(p.table, str(d.resolve()), 1): p for p, d in jobs}
     pending = list(refs)
@@ -94,6 +113,10 @@ def run_sweep(sweep: Sweep, out: str | Path, backend: str = "local", workers: in
     points = sweep.points()
     out = Path(out)
     t0 = time.perf_counter()
+    if resume:
+        check_resume(out, sweep)  # a missing or foreign directory is refused before the lock is made in it
+    if backend == "ray":  # an unreachable cluster is refused before anything is written
+        connect(address, num_cpus=workers, field="--backend ray")
     out.mkdir(parents=True, exist_ok=True)
     with RunLock(out):
         _prepare(sweep, out, resume)

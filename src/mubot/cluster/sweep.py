@@ -19,13 +19,14 @@ from __future__ import annotations
 
 import itertools
 import re
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from ..errors import ConfigError, check_choice, check_int, check_keys
 from ..presets import read_toml_file
-from ..train.config import load_train_config, resolve, set_values
+from ..train.config import MAX_SEED, load_train_config, resolve, set_values
 
 __all__ = ["Sweep", "Point", "load_sweep", "sweep_from_dict"]
 
@@ -69,8 +70,13 @@ class Sweep:
     def axis_names(self) -> list[str]:
         return [k for k, _ in self.axes]
 
-    def points(self) -> list[Point]:
-        """Every point, validated; seeds vary fastest."""
+    @property
+    def size(self) -> int:
+        """The number of runs (points times seeds), without building them."""
+        return len(self.seeds) * _count(self.axes, self.mode)
+
+    def points(self, progress: Callable[[int, int], None] | None = None) -> list[Point]:
+        """Every point, validated (``progress(done, total)`` as they are); seeds vary fastest."""
         base = load_train_config(self.base)
         keys = self.axis_names
         values = [v for _, v in self.axes]
@@ -88,6 +94,8 @@ class Sweep:
                 except ConfigError as exc:
                     raise ConfigError(f"sweep: the point {where}, seed {seed}: {exc}") from None
                 out.append(Point(len(out), tuple(pairs), seed, table))
+                if progress:
+                    progress(len(out), self.size)
         return out
 
 
@@ -111,7 +119,8 @@ def sweep_from_dict(data: Any, source: str = "sweep") -> Sweep:
     seeds = data.get("seeds", [load_train_config(base).get("seed", 0)])
     if not isinstance(seeds, list) or not seeds:
         raise ConfigError(f"sweep.seeds: expected a non-empty list of whole numbers, got {seeds!r}")
-    seeds = tuple(check_int(s, "sweep.seeds", minimum=0) for s in seeds)
+    seeds = tuple(check_int(s, "sweep.seeds", minimum=0, maximum=MAX_SEED) for s in seeds)
+    _no_repeats(seeds, "sweep.seeds")
     for name in ("set", "axes"):
         if not isinstance(data.get(name, {}), dict):
             raise ConfigError(f"sweep.{name}: expected a table [{name}]")
@@ -121,6 +130,7 @@ def sweep_from_dict(data: Any, source: str = "sweep") -> Sweep:
             raise ConfigError("sweep.axes: give the seeds as seeds = [...] at the top")
         if not isinstance(values, list) or not values:
             raise ConfigError(f"sweep.axes.{key}: expected a non-empty list of values, got {values!r}")
+        _no_repeats(values, f"sweep.axes.{key}")
         axes.append((key, tuple(values)))
     if mode == "zip" and len({len(v) for _, v in axes}) > 1:
         raise ConfigError("sweep.axes: mode = \"zip\" needs lists of one length; got "
@@ -132,6 +142,15 @@ def sweep_from_dict(data: Any, source: str = "sweep") -> Sweep:
     if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z0-9._-]+", name):
         raise ConfigError(f"sweep.name: expected letters, digits, '.', '_' or '-', got {name!r}")
     return Sweep(name, base, mode, seeds, tuple(_flatten(data.get("set", {}))), tuple(axes), data)
+
+
+def _no_repeats(values, field: str) -> None:
+    """Refuse a value given twice (the same training run twice, under two names)."""
+    seen = []
+    for v in values:
+        if v in seen:
+            raise ConfigError(f"{field}: {v!r} is given twice; each value once")
+        seen.append(v)
 
 
 def _count(axes, mode: str) -> int:

@@ -56,6 +56,10 @@ BACKENDS = ("local", "ray")
 
 
 PRESETS = PresetDir("mubot.train", "config")
+#: the largest seed: NumPy and pycma take seeds below 2**32
+MAX_SEED = 2**32 - 1
+#: the most rollouts an episode may ask for (each is a simulation held in memory at once)
+MAX_ROLLOUTS = 10_000
 
 
 def list_presets() -> list[str]:
@@ -161,6 +165,11 @@ def backend_from_dict(table: Any) -> Backend:
     address = table.get("address", "")
     if not isinstance(address, str):
         raise ConfigError(f"backend.address: expected a string (host:port or \"auto\"), got {address!r}")
+    if kind == "local":
+        for key in ("actors", "address"):
+            if key in table:
+                raise ConfigError(f"backend.{key}: only with backend.kind = \"ray\" (the local backend runs rollouts "
+                                  f"in this process's threads: sim.threads)")
     return Backend(kind, actors, address)
 
 
@@ -218,7 +227,7 @@ def resolve(data: dict) -> TrainConfig:
     name = data.get("name", "train")
     if not isinstance(name, str) or not name:
         raise ConfigError("name: expected a non-empty string")
-    seed = check_int(data.get("seed", 0), "seed", minimum=0)
+    seed = check_int(data.get("seed", 0), "seed", minimum=0, maximum=MAX_SEED)
     episodes = check_int(data.get("episodes", 67), "episodes", minimum=1, maximum=1_000_000)
     rtab = _robot_table(data.get("robot", "mubot-5"))
     robot = robot_from_dict(rtab, source=rtab.get("name", "robot"))
@@ -242,6 +251,7 @@ def resolve(data: dict) -> TrainConfig:
     sim = sim_config_from_dict(simtab)
     fluid = fluid_from_dict(data.get("fluid"))
     opt_name, opt = optimizer_config(data.get("optimizer", {}))
+    check_int(opt.popsize, "optimizer.rollouts", maximum=MAX_ROLLOUTS)  # a batch that fits in memory
     reward = reward_from_spec(data.get("reward", "thesis-trial1"))
     reward.check_duration(sim.duration)
     backend = backend_from_dict(data.get("backend"))

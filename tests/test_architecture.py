@@ -28,11 +28,12 @@ LAYERS = {
     "calibrate": {"robot", "physics", "sim", "sim.controllers", "cpg"},
     "report": {"robot", "physics", "sim", "sim.controllers", "cpg", "rewards", "optim", "train"},
     "control": {"robot", "physics", "sim", "sim.controllers", "cpg"},
+    "track": {"robot", "physics", "sim", "sim.controllers", "cpg", "rewards", "optim", "train", "report", "calibrate"},
     "export": {"robot", "physics", "sim", "sim.controllers", "cpg", "train"},
     "envs": {"robot", "physics", "sim", "sim.controllers", "cpg", "rewards", "optim", "train", "report", "control"},
     "cluster": {"robot", "physics", "sim", "sim.controllers", "cpg", "rewards", "optim", "train", "report"},
     "cli": {"robot", "physics", "sim", "sim.controllers", "cpg", "rewards", "optim", "train", "report", "envs", "calibrate",
-            "cluster", "control", "export"},
+            "cluster", "control", "export", "track"},
     "top": {"envs"},
     "__main__": {"cli"},  # python -m mubot
 }

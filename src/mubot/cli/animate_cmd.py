@@ -18,9 +18,16 @@ def register(p: argparse.ArgumentParser) -> None:
                    help="with a run directory: the learned mean (default), the best rollout, or the final episode's best")
     p.add_argument("--robot", help="robot preset or TOML (default: the run's, or mubot-5)")
     p.add_argument("--duration", type=float, help="seconds (default: the run's rollout, or 11)")
-    p.add_argument("--fps", type=float, default=20.0, help="frames per second (default 20)")
+    p.add_argument("--fps", type=float, default=None, help="frames per second (default 20; 30 with --tank)")
     p.add_argument("--trail", type=float, default=3.0, help="seconds of head path drawn behind it (default 3; 0: the whole path)")
-    p.add_argument("--out", default="swim.gif", metavar="FILE", help="swim.gif (Pillow) or swim.mp4 (needs ffmpeg)")
+    p.add_argument("--out", default=None, metavar="FILE", help="swim.gif (Pillow) or swim.mp4 (needs ffmpeg); with --tank "
+                   "tank.mp4 or .avi (OpenCV; default tank.mp4)")
+    p.add_argument("--tank", action="store_true", help="a synthetic top-view tank video for mubot track: water, uneven light, "
+                   "a checkerboard, head and tail markers; its calibration and empty tank written beside it")
+    p.add_argument("--tilt", type=float, metavar="DEG", help="with --tank: the camera's tilt from the vertical (default 5)")
+    p.add_argument("--noise", type=float, metavar="S", help="with --tank: sensor noise, σ in grey levels (default 0)")
+    p.add_argument("--blur", type=float, metavar="PX", help="with --tank: lens blur, Gaussian σ in px (default 0)")
+    p.add_argument("--size", metavar="WxH", help="with --tank: frame size in px (default 1280x720)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--quiet", action="store_true", help="no progress output on stderr")
 
@@ -47,7 +54,7 @@ def _parameters_file(src: Path, space) -> dict:
     return params
 
 
-def _rollout(args, progress):
+def _rollout(args, progress, record_rate: float = 100.0):
     import numpy as np
 
     from ..cpg import cpg_rollout, load_cpg
@@ -81,14 +88,54 @@ def _rollout(args, progress):
             spec = load_cpg(args.source).resized(robot.n_joints)
             space, params, label = spec.space, None, spec.name
     x = space.defaults() if params is None else np.array([float(params[n]) for n in space.names])
-    roll = cpg_rollout(robot, space, x[None], SimConfig(duration=duration, record_rate=100.0), mode=mode, fluid=fluid)
+    roll = cpg_rollout(robot, space, x[None], SimConfig(duration=duration, record_rate=record_rate), mode=mode, fluid=fluid)
     return roll.recording, label
+
+
+def _size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise ConfigError(f"--size: expected WxH in px (e.g. 1280x720), got {text!r}") from None
+    if not (32 <= w <= 4096 and 32 <= h <= 4096) or w % 2 or h % 2:
+        raise ConfigError(f"--size: expected even W and H from 32 to 4096 px, got {text!r}")
+    return w, h
+
+
+def _tank(args: argparse.Namespace) -> int:
+    """``--tank``: the synthetic video of :mod:`mubot.track.synthetic`."""
+    from ..track.synthetic import write_tank_video
+
+    out = writable_file(args.out or "tank.mp4", "--out", (".mp4", ".avi"))
+    fps = check_number(30.0 if args.fps is None else args.fps, "--fps", minimum=1.0, maximum=240.0)
+    tilt = check_number(5.0 if args.tilt is None else args.tilt, "--tilt", minimum=0.0, maximum=30.0)
+    noise = check_number(args.noise or 0.0, "--noise", minimum=0.0, maximum=50.0)
+    blur = check_number(args.blur or 0.0, "--blur", minimum=0.0, maximum=10.0)
+    size = _size(args.size or "1280x720")
+    bar = Bar("mubot animate", not (args.json or args.quiet), " frames")
+    rec, label = _rollout(args, bar, record_rate=500.0)
+    res = write_tank_video(rec, out, fps=fps, size=size, tilt_deg=tilt, noise=noise, blur=blur, progress=bar)
+    m = rec.metrics((max(0.0, rec.t[-1] - 3.0), rec.t[-1]))
+    res.update({k: float(m[k][0]) for k in ("mean_forward_speed_m_s", "path_speed_m_s", "mean_yaw_rate_rad_s")},
+               final_heading_deg=float(m["final_heading_rad"][0]) * 57.29577951308232, source=label)
+    if args.json:
+        emit(res, True)
+    else:
+        print(f"mubot animate: {res['frames']} frames at {fps:g} fps, {size[0]}x{size[1]}, tilt {tilt:g}° -> {res['out']} "
+              f"(calibration {res['calibration']})")
+    return 0
 
 
 def run(args: argparse.Namespace) -> int:
     from ..report.animate import animate_recording
 
-    out = writable_file(args.out, "--out", (".gif", ".mp4"))
+    if args.tank:
+        return _tank(args)
+    for opt in ("tilt", "noise", "blur", "size"):
+        if getattr(args, opt) is not None:
+            raise ConfigError(f"--{opt}: only with --tank")
+    out = writable_file(args.out or "swim.gif", "--out", (".gif", ".mp4"))
+    args.fps = 20.0 if args.fps is None else args.fps
     check_number(args.fps, "--fps", minimum=0.0, strict_min=True, maximum=100.0)
     check_number(args.trail, "--trail", minimum=0.0)
     bar = Bar("mubot animate", not (args.json or args.quiet), " frames")

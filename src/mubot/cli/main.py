@@ -17,8 +17,10 @@ class _Parser(argparse.ArgumentParser):
     def __init__(self, *args, **kwargs) -> None:
         super().__init__(*args, **kwargs)
         # what reads as a negative number, not an option: argparse's own pattern misses
-        # exponents (``--reward -5e-05`` would be an unknown option -5e-05)
-        self._negative_number_matcher = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
+        # exponents (``--reward -5e-05`` would be an unknown option -5e-05) and lists of numbers
+        # (``mubot track --window -3,0``)
+        num = r"(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?"
+        self._negative_number_matcher = re.compile(rf"^-{num}(,-?{num})*$")
 
     def error(self, message: str) -> None:  # one line, exit 2 (argparse prints usage too)
         self.exit(2, f"mubot: error: {message}\n")

@@ -12,7 +12,7 @@ from ..physics.model import Model
 from ..robot.model import Robot
 from .config import SimConfig
 
-__all__ = ["Recording", "window_metrics", "body_heading", "PATH_CHORD_S"]
+__all__ = ["Recording", "window_metrics", "window_indices", "body_heading", "PATH_CHORD_S"]
 
 #: the chords a path speed sums: longer than a gait period (the head's wiggle averages out);
 #: each is corrected to the circular arc its heading change implies (_turning)
@@ -84,17 +84,7 @@ class Recording:
 
     def window_indices(self, window: tuple[float, float] | None) -> tuple[int, int]:
         """Record indices of a time window (s); None: the whole rollout."""
-        T = self.t[-1]
-        if window is None:
-            return 0, len(self.t) - 1
-        t0, t1 = window
-        if not (0.0 <= t0 < t1 <= T + 1e-9):
-            raise ConfigError(f"window: expected 0 <= start < end <= {T:g} s, got ({t0:g}, {t1:g})")
-        i0 = int(np.argmin(np.abs(self.t - t0)))
-        i1 = int(np.argmin(np.abs(self.t - t1)))
-        if i1 <= i0:
-            raise ConfigError(f"window: ({t0:g}, {t1:g}) s is shorter than one record period")
-        return i0, i1
+        return window_indices(self.t, window)
 
     def metrics(self, window: tuple[float, float] | None = None, gravity: float = 9.81) -> dict[str, np.ndarray]:
         """Summary metrics per rollout over ``window`` (s; default: the whole rollout): those of
@@ -103,6 +93,22 @@ class Recording:
         return window_metrics(self.t, self.q, self.energy, self.max_abs_joint_angle, self.diverged,
                               float(np.sum(self.model.body_mass)), self.robot.length, self.config.record_rate,
                               i0, i1, gravity)
+
+
+def window_indices(t: np.ndarray, window: tuple[float, float] | None) -> tuple[int, int]:
+    """Indices into sample times ``t`` (s, from 0) of a time window (s); None: all of them (a
+    recording's records, a video's frames)."""
+    T = t[-1]
+    if window is None:
+        return 0, len(t) - 1
+    t0, t1 = window
+    if not (0.0 <= t0 < t1 <= T + 1e-9):
+        raise ConfigError(f"window: expected 0 <= start < end <= {T:g} s, got ({t0:g}, {t1:g})")
+    i0 = int(np.argmin(np.abs(t - t0)))
+    i1 = int(np.argmin(np.abs(t - t1)))
+    if i1 <= i0:
+        raise ConfigError(f"window: ({t0:g}, {t1:g}) s is shorter than one record period")
+    return i0, i1
 
 
 def window_metrics(t: np.ndarray, q: np.ndarray, energy: np.ndarray, max_abs_joint_angle: np.ndarray,

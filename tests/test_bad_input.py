@@ -3,11 +3,15 @@ field, exit 2, and no file left behind (not even a lock)."""
 
 from __future__ import annotations
 
+import os
 import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
 
+import mubot
 from mubot.cli.main import main
 
 RELEASE = Path(__file__).parent / "data" / "release-0.2.0"
@@ -40,6 +44,10 @@ def here(tmp_path, monkeypatch):
     (Path("garbage_study") / "study.log").write_bytes(b'{"op_code": 0, \x00\xff garbage\n')
     Path("other_study").mkdir()
     (Path("other_study") / "tune.toml").write_text(TUNE.replace("trials = 2", "trials = 7"))
+    Path("mine.xml").write_text("<mujoco>a user's own model</mujoco>")
+    for name, data in (("empty_metrics", b""), ("binary_metrics", bytes(range(256)) * 4), ("nul_metrics", b"episode\x00,x\n1,abc\n")):
+        shutil.copytree(RELEASE / "train", name)
+        (Path(name) / "metrics.csv").write_bytes(data)
     return tmp_path
 
 
@@ -76,6 +84,15 @@ CASES = [
     (["tune", "t.toml", "--out", "garbage_study"], "garbage_study/study.log: not a readable Optuna journal"),
     (["tune", "t.toml", "--backend", "ray", "--address", "127.0.0.1:1", "--out", "o"],
      "--address: no Ray cluster answers at 127.0.0.1:1"),
+    # options that do nothing without another
+    (["simulate", "--cpg", "thesis-table-4-1", "--heading-gains", "1,0.5"], "--heading-gains: only with --heading"),
+    (["robots", "mubot-5", "--overwrite"], "--overwrite: only with --export"),
+    # a user's file is not overwritten
+    (["robots", "mubot-5", "--export", "mjcf", "--out", "mine.xml"], "--out: mine.xml exists (pass --overwrite to replace it)"),
+    # damaged run files
+    (["train", "--resume", "empty_metrics", "--episodes", "3"], "empty_metrics/metrics.csv: empty"),
+    (["train", "--resume", "binary_metrics", "--episodes", "3"], "binary_metrics/metrics.csv: corrupt CSV"),
+    (["train", "--resume", "nul_metrics", "--episodes", "3"], "nul_metrics/metrics.csv: corrupt CSV"),
 ]
 
 
@@ -88,3 +105,55 @@ def test_bad_input_is_one_line_and_leaves_nothing(argv, message, here, capsys):
     after = _tree(here)
     assert after.keys() == before.keys(), f"{argv} left {after.keys() - before.keys()}"
     assert {k: v for k, v in after.items() if k in before} == before  # nothing changed either
+
+
+def test_an_export_replaces_a_file_only_when_asked(here, capsys):
+    assert main(["robots", "mubot-5", "--export", "mjcf", "--out", "mine.xml", "--overwrite"]) == 0
+    assert Path("mine.xml").read_text().startswith('<mujoco model="mubot-5">')
+    assert [p.name for p in here.iterdir() if p.name.startswith(".mine")] == []  # no temporary left
+
+
+@pytest.mark.parametrize("env_id", ["mubot/Swim-v0", "mubot/CPGSwim-v0", "mubot/CPGTune-v0", "mubot/Reach-v0"])
+def test_gymnasium_actions_of_the_wrong_kind_are_one_line(env_id):
+    import gymnasium as gym
+    import numpy as np
+
+    import mubot.envs  # noqa: F401  (registers the environments)
+    from mubot.errors import ConfigError
+
+    env = gym.make(env_id)
+    env.reset(seed=0)
+    n = env.action_space.shape[0]
+    for bad, message in [(0.5, f"expected shape (1, {n})"), ("fast", "got 'fast'"), (None, "got 'None'"),
+                         (np.zeros(n + 1), f"got ({n + 1},)"), ([[1.0], [2.0, 3.0]], "numbers per rollout"),
+                         (np.full(n, np.nan), "non-finite")]:
+        with pytest.raises(ConfigError, match="^action: ") as info:
+            env.step(bad)
+        assert message in str(info.value) and "\n" not in str(info.value)
+    env.step(env.action_space.sample())  # a refused action changes nothing: the episode goes on
+
+
+def _run(argv: list[str], cwd: Path, stdout=None, stderr=None) -> subprocess.CompletedProcess:
+    env = {**os.environ, "PYTHONPATH": str(Path(mubot.__file__).parents[1])}
+    return subprocess.run([sys.executable, "-m", "mubot", *argv], cwd=cwd, env=env, text=True,
+                          stdout=stdout if stdout is not None else subprocess.PIPE,
+                          stderr=stderr if stderr is not None else subprocess.PIPE)
+
+
+TINY = ["--episodes", "1", "--set", "optimizer.rollouts=2", "--set", "sim.duration_s=3", "--quiet"]
+
+
+@pytest.mark.parametrize("argv", [["robots", "mubot-5"], ["robots", "mubot-5", "--export", "urdf"], ["cpg", "--json"],
+                                  ["simulate", "--duration", "0.5"], ["export", "thesis-table-4-1", "--c", "c_out"],
+                                  ["train", *TINY, "--json", "--out", "run_out"], ["--version"]])
+def test_a_full_stdout_is_one_line_and_exit_2(argv, tmp_path):
+    with open("/dev/full", "w") as full:
+        p = _run(argv, tmp_path, stdout=full)
+    assert p.returncode == 2 and p.stderr.strip().splitlines()[-1].endswith("error: stdout: No space left on device"), p.stderr
+    assert "Traceback" not in p.stderr
+
+
+def test_a_full_stderr_loses_the_progress_not_the_training(tmp_path):
+    with open("/dev/full", "w") as full:
+        p = _run(["train", *TINY[:-1], "--out", "run"], tmp_path, stderr=full)
+    assert p.returncode == 0 and (tmp_path / "run" / "final.json").is_file()

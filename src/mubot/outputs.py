@@ -17,7 +17,7 @@ from pathlib import Path
 
 from .errors import ConfigError
 
-__all__ = ["MARKER", "atomic_dir", "check_target", "umask"]
+__all__ = ["MARKER", "atomic_dir", "check_target", "check_file", "write_file", "umask"]
 
 MARKER = ".mubot-output"
 
@@ -73,6 +73,31 @@ def atomic_dir(target: str | Path, overwrite: bool = False, field: str = "output
     finally:
         if old is not None:
             shutil.rmtree(old, ignore_errors=True)
+
+
+def check_file(target: str | Path, overwrite: bool = False, field: str = "--out") -> None:
+    """Refuse, in one line naming ``field``, an existing file ``target`` unless ``overwrite``."""
+    target = Path(target)
+    if target.exists() and not overwrite:
+        raise ConfigError(f"{field}: {target} exists (pass --overwrite to replace it)")
+
+
+def write_file(target: str | Path, text: str, overwrite: bool = False, field: str = "--out") -> None:
+    """Write ``text`` to the file ``target`` whole (a temporary sibling renamed over it), never
+    replacing an existing file unless ``overwrite``."""
+    target = Path(target)
+    check_file(target, overwrite, field)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", dir=target.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        os.chmod(tmp, 0o666 & ~umask())
+        os.replace(tmp, target)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
 
 
 def umask() -> int:

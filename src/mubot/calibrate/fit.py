@@ -18,6 +18,7 @@ measurements cannot tell apart (a near-singular JᵀJ, or two parameters correla
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -154,8 +155,9 @@ class CalibrationResult:
 
 
 def calibrate(rows: list[Measurement], fit: list[str], robot: Robot, fluid: Fluid | None = None,
-              dt: float = DEFAULT_DT) -> CalibrationResult:
-    """Fit the parameters ``fit`` (names of FITTABLE) of ``robot`` in ``fluid`` to ``rows``."""
+              dt: float = DEFAULT_DT, progress: Callable[[int, int], None] | None = None) -> CalibrationResult:
+    """Fit the parameters ``fit`` (names of FITTABLE) of ``robot`` in ``fluid`` to ``rows``;
+    ``progress(done, total)`` after each batch of simulations (total: the most the fit can take)."""
     fluid = Fluid() if fluid is None else fluid
     if not fit:
         raise ConfigError(f"fit: name at least one parameter of {', '.join(FITTABLE)}")
@@ -173,10 +175,14 @@ def calibrate(rows: list[Measurement], fit: list[str], robot: Robot, fluid: Flui
     t0 = time.perf_counter()
     groups = _groups(rows, robot.n_joints)
     start = {n: _current(robot, fluid, n) for n in fit}
-    calls = [0]
+    calls = [0, 0]
+    budget = GLOBAL_GENERATIONS + 1 + 40 * len(fit) + 2  # batches: global stage, least squares, intervals
 
     def residuals_many(logxs: np.ndarray) -> np.ndarray:
         calls[0] += len(logxs)
+        calls[1] += 1
+        if progress:
+            progress(min(calls[1], budget - 1), budget)
         robots = [apply_parameters(robot, dict(zip(fit, np.exp(x)))) for x in logxs]
         preds = _predict(robots, fluid, rows, groups, dt)
         return np.array([[(p[q] - v) / s for p, m in zip(pred, rows) for q, v, s in zip(m.values, m.values.values(), [m.sd[q] for q in m.values])]
@@ -204,6 +210,8 @@ def calibrate(rows: list[Measurement], fit: list[str], robot: Robot, fluid: Flui
     half = q * np.sqrt(np.diag(cov))
     values = dict(zip(fit, np.exp(res.x)))
     pred = _predict([apply_parameters(robot, values)], fluid, rows, groups, dt)[0]
+    if progress:
+        progress(budget, budget)
     out_rows = []
     for m, p in zip(rows, pred):
         cells = {qn: {"measured": v, "simulated": p[qn], "z": (p[qn] - v) / m.sd[qn]} for qn, v in m.values.items()}

@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from .common import emit, writable_file
+from .progress import Bar
 
 
 def register(p: argparse.ArgumentParser) -> None:
@@ -53,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
     out = writable_file(args.out, "--out", suffixes=(".toml",)) if args.out else None
     robot = load_robot(args.robot)
     rows = read_measurements(args.measurements)
-    res = calibrate(rows, fit, robot)
+    res = calibrate(rows, fit, robot, progress=Bar("mubot calibrate", not args.json, " batches"))
     summary = {"robot": robot.name, "measurements": str(args.measurements), "rows": len(rows), **res.to_dict()}
     if out is not None:
         from ..train.rundir import write_atomic

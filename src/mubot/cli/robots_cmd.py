@@ -7,6 +7,7 @@ import argparse
 import math
 import sys
 
+from .. import outputs
 from ..errors import ConfigError
 from .common import emit, writable_file
 
@@ -17,6 +18,7 @@ def register(p: argparse.ArgumentParser) -> None:
     p.add_argument("robot", nargs="?", metavar="NAME_OR_TOML", help="one robot (default: list the presets)")
     p.add_argument("--export", choices=tuple(EXPORTS), help="write the robot as MuJoCo MJCF or URDF (ROS, Gazebo)")
     p.add_argument("--out", metavar="FILE", help="with --export: the file to write (default: stdout)")
+    p.add_argument("--overwrite", action="store_true", help="with --out: replace an existing file")
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
 
@@ -46,6 +48,8 @@ def _export(args: argparse.Namespace) -> int:
     if args.robot is None:
         raise ConfigError("--export: name the robot to export (mubot robots NAME --export mjcf|urdf)")
     out = writable_file(args.out, "--out", tuple(dict.fromkeys((EXPORTS[args.export], ".xml")))) if args.out else None
+    if out is not None:
+        outputs.check_file(out, args.overwrite)
     robot = load_robot(args.robot)
     text = to_mjcf(robot, limits=True) if args.export == "mjcf" else to_urdf(robot)
     if out is None:
@@ -54,8 +58,7 @@ def _export(args: argparse.Namespace) -> int:
         else:
             sys.stdout.write(text)
         return 0
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(text, encoding="utf-8")
+    outputs.write_file(out, text, args.overwrite)
     if args.json:
         emit({"robot": robot.name, "format": args.export, "out": str(out)}, True)
     else:
@@ -68,8 +71,8 @@ def run(args: argparse.Namespace) -> int:
 
     if args.export:
         return _export(args)
-    if args.out:
-        raise ConfigError("--out: only with --export mjcf|urdf")
+    if args.out or args.overwrite:
+        raise ConfigError(f"{'--out' if args.out else '--overwrite'}: only with --export mjcf|urdf")
     robots = [describe(n) for n in ([args.robot] if args.robot else list_presets())]
     if args.json:
         emit({"robots": robots} if args.robot is None else robots[0], True)

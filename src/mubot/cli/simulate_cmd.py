@@ -115,6 +115,8 @@ def _checks(args: argparse.Namespace, cfg) -> tuple[tuple[float, float], Path | 
         check_number(args.control_rate, "--control-rate", minimum=0.0, strict_min=True)
     if args.mode is not None and not args.cpg:
         raise ConfigError("--mode: only with --cpg (in-loop or precomputed CPG)")
+    if args.heading_gains is not None and args.heading is None:
+        raise ConfigError("--heading-gains: only with --heading (the gains of its heading controller)")
     if args.ramp is not None and (not args.cpg or args.heading is not None):
         raise ConfigError("--ramp: only with --cpg (and without --heading)")
     plot_in_out = None

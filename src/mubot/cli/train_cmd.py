@@ -78,12 +78,13 @@ def run(args: argparse.Namespace) -> int:
         done = 0
         if (run_dir / "checkpoint.json").is_file():
             from ..train.runfiles import checked_checkpoint, checked_state
-            from ..train.rundir import read_json
+            from ..train.rundir import read_json, read_metrics
 
             where = f"{run_dir}/checkpoint.json"
             ck = checked_checkpoint(read_json(run_dir / "checkpoint.json"), where, cfg.space.dim)
             checked_state(cfg, ck, where)
             done = ck["episodes_done"]
+            read_metrics(run_dir)  # an empty or damaged log refused before any output
         if cfg.episodes < done:
             raise ConfigError(f"--episodes: the run already has {done} episodes; ask for at least that many")
         resume = True

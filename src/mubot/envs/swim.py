@@ -28,7 +28,7 @@ from gymnasium.vector.utils import batch_space
 from gymnasium.wrappers import TimeLimit
 
 from ..errors import ConfigError
-from .tasks import CPGSwimTask, ReachTask, SwimTask, TuneTask
+from .tasks import CPGSwimTask, ReachTask, SwimTask, TuneTask, checked_action
 
 __all__ = ["SwimEnv", "SwimVectorEnv", "CPGSwimEnv", "CPGSwimVectorEnv", "CPGTuneEnv", "CPGTuneVectorEnv",
            "ReachEnv", "ReachVectorEnv", "make_swim", "make_cpg_swim", "make_reach"]
@@ -84,7 +84,7 @@ class SwimEnv(gym.Env):
 
     def step(self, action):
         _check_reset(self._needs_reset)
-        obs, r, term, trunc, info = self.task.step(np.asarray(action)[None])
+        obs, r, term, trunc, info = self.task.step(checked_action(action, 1, self.task.action_dim()))
         self._needs_reset = bool(term[0] or trunc[0])
         return obs[0], float(r[0]), bool(term[0]), bool(trunc[0]), {k: (v[0].item() if hasattr(v[0], "item") else v[0]) for k, v in info.items()}
 
@@ -134,7 +134,7 @@ class SwimVectorEnv(VectorEnv):
 
     def step(self, actions):
         _check_reset(self._needs_reset)
-        a = np.asarray(actions, dtype=float).reshape(self.num_envs, -1)
+        a = checked_action(actions, self.num_envs, self.task.action_dim())
         redo = np.nonzero(self._done)[0]
         obs, r, term, trunc, info = self.task.step(a)
         # next-step autoreset: the envs that finished last step are reset now instead of stepped
@@ -195,8 +195,9 @@ class CPGTuneEnv(gym.Env):
 
     def step(self, action):
         _check_reset(self._needs_reset)
+        a = checked_action(action, 1, self.task.space.dim)  # a refused action does not end the episode
         self._needs_reset = True
-        r, x, m = self.task.evaluate(np.asarray(action)[None])
+        r, x, m = self.task.evaluate(a)
         info = {"parameters": dict(zip(self.task.space.names, x[0].tolist())),
                 "mean_forward_speed_m_s": float(m["mean_forward_speed_m_s"][0]),
                 "mean_power_per_actuator_w": float(m["mean_power_per_actuator_w"][0]), "diverged": bool(m["diverged"][0])}

@@ -45,6 +45,22 @@ def _finite(name: str, v: Any, nonneg: bool = False) -> float:
     return float(v)
 
 
+
+def checked_action(action, num: int, dim: int) -> np.ndarray:
+    """``action`` as a (num, dim) float array, or a one-line :class:`ConfigError` (a scalar, a
+    string, None, the wrong number of values, NaN)."""
+    try:
+        if action is None or isinstance(action, (str, bytes)):
+            raise TypeError
+        a = np.asarray(action, dtype=float)
+    except (TypeError, ValueError):
+        raise ConfigError(f"action: expected {dim} numbers per rollout, got {str(action)[:60]!r}") from None
+    if a.ndim == 0 or a.shape[-1] != dim or a.size != num * dim:
+        raise ConfigError(f"action: expected shape ({num}, {dim}) ({dim} numbers per rollout), got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ConfigError("action: non-finite value")
+    return a.reshape(num, dim)
+
 class SwimTask:
     """Swim forward under joint-voltage actions (``mubot/Swim-v0``).
 
@@ -150,9 +166,7 @@ class SwimTask:
     def step(self, action: np.ndarray):
         """Apply the actions, advance every rollout one control period; (obs, reward, terminated,
         truncated, info) as arrays over the rollouts."""
-        a = np.asarray(action, dtype=float).reshape(self.num, self.action_dim())
-        if not np.all(np.isfinite(a)):
-            raise ConfigError("action: non-finite value")
+        a = checked_action(action, self.num, self.action_dim())
         self.apply_action(a)
         s = self.state
         q0, e0 = s.q.copy(), s.energy.copy()
@@ -235,7 +249,7 @@ class TuneTask:
         self.num = num
 
     def parameters_of(self, a: np.ndarray) -> np.ndarray:
-        a = np.clip(np.asarray(a, dtype=float).reshape(self.num, self.space.dim), -1.0, 1.0)
+        a = np.clip(checked_action(a, self.num, self.space.dim), -1.0, 1.0)
         return self.lo + (a + 1.0) / 2.0 * (self.hi - self.lo)
 
     def evaluate(self, a):

@@ -117,12 +117,21 @@ class MetricsLog:
         """Header only, or keep the first ``keep_rows`` rows (resume after a checkpoint)."""
         rows = []
         if keep_rows:
-            with self.path.open(newline="", encoding="utf-8") as fh:
-                reader = csv.reader(fh)
-                header = next(reader)
-                if header != self.columns:
-                    raise RunDirError(f"{self.path}: columns differ from this configuration's")
-                rows = [r for _, r in zip(range(keep_rows), reader)]
+            try:
+                with self.path.open(newline="", encoding="utf-8") as fh:
+                    reader = csv.reader(fh)
+                    header = next(reader, None)
+                    if header is None:
+                        raise RunDirError(f"{self.path}: empty (no header row)")
+                    if header != self.columns:
+                        raise RunDirError(f"{self.path}: columns differ from this configuration's")
+                    rows = [r for _, r in zip(range(keep_rows), reader)]
+            except FileNotFoundError:
+                raise RunDirError(f"{self.path}: missing") from None
+            except (UnicodeDecodeError, csv.Error) as exc:
+                raise RunDirError(f"{self.path}: corrupt CSV ({exc.__class__.__name__}: {exc})") from None
+            if any(len(r) != len(self.columns) for r in rows):
+                raise RunDirError(f"{self.path}: a row does not match the header")
             if len(rows) != keep_rows:
                 raise RunDirError(f"{self.path}: {len(rows)} rows, the checkpoint expects {keep_rows}")
         buf = io.StringIO()
@@ -150,9 +159,11 @@ def read_metrics(run_dir: str | Path) -> dict[str, np.ndarray]:
     try:
         with path.open(newline="", encoding="utf-8") as fh:
             rows = list(csv.reader(fh))
+        if not rows:
+            raise RunDirError(f"{path}: empty (no header row)")
         header, data = rows[0], rows[1:]
         arr = np.array([[float(x) for x in r] for r in data if r], dtype=float)
-    except (IndexError, ValueError) as exc:
+    except (IndexError, ValueError, csv.Error) as exc:
         raise RunDirError(f"{path}: corrupt CSV ({exc})") from None
     if arr.size == 0:
         raise RunDirError(f"{path}: no episodes")

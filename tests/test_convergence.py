@@ -50,3 +50,49 @@ def test_a_sine_commanded_above_the_clip_converges():
     robot = load_robot("mubot-5")
     v = [_speed(robot, sine(22.0, 10.0, 1.35), dt) for dt in (0.002, 0.0005)]
     assert abs(v[0] - v[1]) / v[1] < 1e-4  # measured 1.7e-5 (1.1e-4 before the clip was located)
+
+
+def _compliant_all_on():
+    from dataclasses import replace
+
+    from mubot.physics import Fluid
+
+    robot = load_robot("mubot-5").with_joints(stops="compliant", damping=1e-4, stiffness=0.01)
+    return robot, replace(Fluid(), form_drag=True)
+
+
+def test_every_optional_term_on_converges_at_the_default_step():
+    """Compliant stops, a joint spring and damper, and form drag, on the fastest sine of the
+    modelling table (15 V, 8.75 Hz, 1.31 rad): −7.4 % at 2 ms before the step was split inside
+    compliant stops and their entries, exits and torque kinks located; measured −0.011 %."""
+    robot, fluid = _compliant_all_on()
+    v = []
+    for dt in (0.002, 0.0005):
+        rec = simulate(robot, sine(15.0, 8.75, 1.31), SimConfig(duration=11.0, dt=dt), fluid=fluid, record="minimal")
+        v.append(float(rec.metrics(window=(8.0, 11.0))["mean_forward_speed_m_s"][0]))
+    assert abs(v[0] - v[1]) / v[1] < 1e-3
+
+
+def test_compliant_stop_damping_ratio_is_the_one_the_docs_quote():
+    """ζ = c √g / (2 √k) with g = D M⁻¹ Dᵀ of each joint of mubot-5's free chain, from the NumPy
+    dynamics (not the kernel): docs/physics.md and robot/model.py quote 1.4–1.6 (overdamped),
+    and 0.67 for one segment against a fixed base (g = 1 / its yaw inertia about the joint)."""
+    from mubot.physics import Fluid
+    from mubot.physics.dynamics import mass_matrix
+    from mubot.physics.model import model_for
+
+    robot = load_robot("mubot-5").with_joints(stops="compliant")
+    model, _ = model_for(robot, Fluid())
+    Mi = np.linalg.inv(mass_matrix(model, np.zeros(robot.n_segments + 2)))
+    joint = robot.joints[0]
+    k, c = joint.stop_stiffness, joint.stop_damping
+    zetas = []
+    for j in range(robot.n_segments - 1):
+        D = np.zeros(robot.n_segments + 2)
+        D[2 + j], D[3 + j] = -1.0, 1.0
+        zetas.append(c * np.sqrt(D @ Mi @ D / k) / 2.0)
+    assert 1.4 <= min(zetas) and max(zetas) <= 1.65
+    fixed_base = c / (2.0 * np.sqrt(k * model.mww[-1]))  # the tail segment about its cranial joint
+    assert abs(fixed_base - 0.67) < 0.01
+    text = (Path(__file__).parents[1] / "docs" / "physics.md").read_text(encoding="utf-8")
+    assert "is 1.4–1.6 on mubot-5" in text and "0.67 for one segment" in text

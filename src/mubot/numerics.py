@@ -19,7 +19,8 @@ from pathlib import Path
 
 import numba as nb
 
-__all__ = ["FASTMATH", "KERNEL_MODULES", "jit", "rk4_dense_weights", "cholesky", "cholesky_solve", "cholesky_back"]
+__all__ = ["FASTMATH", "KERNEL_MODULES", "jit", "rk4_dense_weights", "monotone_pieces", "first_sign_change", "cholesky",
+           "cholesky_solve", "cholesky_back"]
 
 FASTMATH = {"contract"}
 #: the modules with compiled code (relative to the package): Numba's disk cache is keyed on
@@ -77,6 +78,69 @@ def rk4_dense_weights(frac):  # pragma: no cover - compiled
     b2 = t2 - (2.0 / 3.0) * t3
     b4 = -0.5 * t2 + (2.0 / 3.0) * t3
     return b1, b2, b4
+
+
+@jit(inline=True)
+def monotone_pieces(ca, cb, cc):  # pragma: no cover - compiled
+    """Zeros in (0, 1) of the derivative ca + 2 cb θ + 3 cc θ² of the cubic θ (ca + θ (cb + θ cc)),
+    ascending (2.0 where absent): the ends of its monotone pieces."""
+    r1 = 2.0
+    r2 = 2.0
+    qa = 3.0 * cc
+    qb = 2.0 * cb
+    if abs(qa) > 1e-14 * (abs(qb) + abs(ca)):
+        disc = qb * qb - 4.0 * qa * ca
+        if disc >= 0.0:
+            sq = math.sqrt(disc)
+            qq = -0.5 * (qb + (sq if qb >= 0.0 else -sq))
+            x1 = qq / qa
+            x2 = ca / qq if qq != 0.0 else 2.0
+            r1 = min(x1, x2)
+            r2 = max(x1, x2)
+    elif qb != 0.0:
+        r1 = -ca / qb
+    if not (0.0 < r1 < 1.0):
+        r1 = r2
+        r2 = 2.0
+    if not (0.0 < r1 < 1.0):
+        r1 = 2.0
+    if not (0.0 < r2 < 1.0):
+        r2 = 2.0
+    return r1, r2
+
+
+@jit()
+def first_sign_change(c0, ca, cb, cc, s_min):  # pragma: no cover - compiled
+    """Earliest θ ∈ (s_min, 1] at which the cubic c0 + θ (ca + θ (cb + θ cc)) changes sign
+    (> 0 against ≤ 0), found monotone piece by piece and bisected (52 halvings; the value
+    returned lies past the change); 2.0 if none."""
+    r1, r2 = monotone_pieces(ca, cb, cc)
+    a = 0.0
+    va = c0
+    for piece in range(3):
+        b = r1 if piece == 0 else (r2 if piece == 1 else 1.0)
+        if b > 1.0:
+            b = 1.0
+        if b < a:
+            continue
+        vb = c0 + b * (ca + b * (cb + b * cc))
+        pa = va > 0.0
+        if b > s_min and pa != (vb > 0.0):
+            lo = max(a, s_min)
+            if ((c0 + lo * (ca + lo * (cb + lo * cc))) > 0.0) == pa:
+                hi = b
+                for _ in range(52):
+                    sm = 0.5 * (lo + hi)
+                    if (c0 + sm * (ca + sm * (cb + sm * cc)) > 0.0) == pa:
+                        lo = sm
+                    else:
+                        hi = sm
+                return hi
+        a = b
+        va = vb
+        if b >= 1.0:
+            break
+    return 2.0
 
 
 @jit()

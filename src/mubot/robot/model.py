@@ -154,7 +154,8 @@ class Joint:
     damper, −k φ − c φ̇ on the joint (both 0 by default: the thesis's joints are free between
     their stops). ``stop_stiffness``/``stop_damping``: the compliant stop model's spring and
     damper past the limit; the defaults let the actuator's largest torque (2.1 mN m) press a
-    joint about 0.5° into its stop, damped at about 0.7 of critical for a mubot segment."""
+    joint about 0.5° into its stop; in mubot-5's free chain the stop is overdamped (damping ratio
+    1.4–1.6; 0.67 for one segment against a fixed base: docs/physics.md, "Joint stops")."""
 
     lower: float
     upper: float

@@ -18,8 +18,8 @@ import math
 import numba as nb
 import numpy as np
 
-from ..numerics import cholesky, jit, rk4_dense_weights
-from ..physics.kernel import F_LO, F_RES, F_STOPS, F_UP, F_VMAX, NW, accel, coil, kinematics, mass_matrix
+from ..numerics import cholesky, cholesky_solve, first_sign_change, jit, monotone_pieces, rk4_dense_weights
+from ..physics.kernel import F_CS, F_KS, F_LO, F_RES, F_STOPS, F_UP, F_VMAX, NW, accel, coil, kinematics, mass_matrix
 from ..physics.stops import SS_LAM, lock_joints, stop_scratch_rows
 from .controllers import dispatch
 
@@ -194,35 +194,6 @@ def _cubic_root_up(c0, a, b, c, lo_s, hi_s):  # pragma: no cover - compiled
     return hi_s
 
 
-@jit(inline=True)
-def _monotone_pieces(ca, cb, cc):  # pragma: no cover - compiled
-    """Zeros in (0, 1) of the derivative ca + 2 cb θ + 3 cc θ² of the cubic θ (ca + θ (cb + θ cc)),
-    ascending (2.0 where absent): the ends of its monotone pieces."""
-    r1 = 2.0
-    r2 = 2.0
-    qa = 3.0 * cc
-    qb = 2.0 * cb
-    if abs(qa) > 1e-14 * (abs(qb) + abs(ca)):
-        disc = qb * qb - 4.0 * qa * ca
-        if disc >= 0.0:
-            sq = math.sqrt(disc)
-            qq = -0.5 * (qb + (sq if qb >= 0.0 else -sq))
-            x1 = qq / qa
-            x2 = ca / qq if qq != 0.0 else 2.0
-            r1 = min(x1, x2)
-            r2 = max(x1, x2)
-    elif qb != 0.0:
-        r1 = -ca / qb
-    if not (0.0 < r1 < 1.0):
-        r1 = r2
-        r2 = 2.0
-    if not (0.0 < r1 < 1.0):
-        r1 = 2.0
-    if not (0.0 < r2 < 1.0):
-        r2 = 2.0
-    return r1, r2
-
-
 @jit()
 def _first_crossing(P, q, S, h, lock):  # pragma: no cover - compiled
     """Earliest fraction θ ∈ [0, 1] of the tried step at which a free joint with stops reaches
@@ -251,7 +222,7 @@ def _first_crossing(P, q, S, h, lock):  # pragma: no cover - compiled
         lo = P[F_LO, k]
         if p0 + reach < up - PEN_TOL and p0 - reach > lo + PEN_TOL:
             continue  # cannot reach either stop in this step
-        r1, r2 = _monotone_pieces(ca, cb, cc)
+        r1, r2 = monotone_pieces(ca, cb, cc)
         for side in range(2):
             sg = 1.0 if side == 0 else -1.0
             lim = up if side == 0 else lo
@@ -283,6 +254,66 @@ def _first_crossing(P, q, S, h, lock):  # pragma: no cover - compiled
                 va = vb
                 if b >= 1.0:
                     break
+    return best
+
+
+@jit(inline=True)
+def _joint_cubic(S, r0, h, k):  # pragma: no cover - compiled
+    """(ca, cb, cc) of joint k's increment θ (ca + θ (cb + θ cc)) over the tried step of length h,
+    on the continuous extension of the quantity whose stage derivatives are rows r0..r0+3 of S
+    (R_K1Q: the angle φ_k; R_K1V: its rate), from the weights of rk4_dense_weights."""
+    d1 = h * (S[r0, 3 + k] - S[r0, 2 + k])
+    d23 = h * (S[r0 + 1, 3 + k] - S[r0 + 1, 2 + k] + S[r0 + 2, 3 + k] - S[r0 + 2, 2 + k])
+    d4 = h * (S[r0 + 3, 3 + k] - S[r0 + 3, 2 + k])
+    return d1, -1.5 * d1 + d23 - 0.5 * d4, (2.0 / 3.0) * (d1 - d23 + d4)
+
+
+@jit()
+def _first_compliant(P, q, qd, S, h, s_min):  # pragma: no cover - compiled
+    """Earliest fraction θ ∈ (s_min, 1] of the tried step at which a compliant stop's torque has a
+    jump or a kink: the joint enters or leaves the stop (the damper's torque −c φ̇ sets in at
+    once), or, inside it, the spring and damper's torque changes sign (the stop never pulls:
+    it is clipped at zero); 2.0 if none.
+
+    Unlocated, these made a compliant stop first order: −38 % of the speed at 2 ms
+    (docs/physics.md, "Time step"). φ and φ̇ are cubics in θ on the continuous extension, so
+    each condition is a cubic's sign change."""
+    best = 2.0
+    for k in range(q.shape[0] - 3):
+        ks = P[F_KS, k]
+        if ks <= 0.0:
+            continue
+        cs = P[F_CS, k]
+        p0 = q[3 + k] - q[2 + k]
+        v0 = qd[3 + k] - qd[2 + k]
+        pa, pb, pc = _joint_cubic(S, R_K1Q, h, k)
+        va, vb, vc = _joint_cubic(S, R_K1V, h, k)
+        reach = abs(pa) + abs(pb) + abs(pc)
+        up = P[F_UP, k]
+        lo = P[F_LO, k]
+        if p0 + reach < up and p0 - reach > lo:
+            continue  # neither stop within reach of this step
+        for side in range(2):
+            sg = 1.0 if side == 0 else -1.0
+            lim = up if side == 0 else lo
+            # entry or exit: sg (φ − lim) changes sign
+            s = first_sign_change(sg * (p0 - lim), sg * pa, sg * pb, sg * pc, s_min)
+            if s < best:
+                best = s
+            # inside: the torque sg (−k (φ − lim)) − c φ̇ ... as sg τ = −k sg (φ − lim) − c sg φ̇
+            c0 = -ks * sg * (p0 - lim) - cs * sg * v0
+            ca = -ks * sg * pa - cs * sg * va
+            cb = -ks * sg * pb - cs * sg * vb
+            cc = -ks * sg * pc - cs * sg * vc
+            s0 = s_min
+            for _ in range(3):
+                s = first_sign_change(c0, ca, cb, cc, s0)
+                if s >= best:
+                    break
+                if sg * (p0 + s * (pa + s * (pb + s * pc)) - lim) > 0.0:
+                    best = s
+                    break
+                s0 = s
     return best
 
 
@@ -450,8 +481,9 @@ def _project_overshoots(P, q, qd, lock, W, M, SS):  # pragma: no cover - compile
 
 
 @jit(inline=True)
-def _step(P, kind, row, steps_per_cmd, dt, step, max_events, stops, q, qd, z, e, lock, S, Wk, M, SS):  # pragma: no cover
-    """One physics step of ``dt`` from step ``step``; returns the time of divergence, or −1.
+def _substep(P, kind, row, steps_per_cmd, t, h, step, max_events, stops, compliant, q, qd, z, e, lock, S, Wk, M, SS):  # pragma: no cover
+    """A step of ``h`` from time ``t`` (within physics step ``step``); returns the time of
+    divergence, or −1.
 
     The step is tried whole; if a free joint reaches a stop inside it (also one that grazes its
     stop and comes back within the step), the state moves to that moment (on the step's
@@ -461,8 +493,7 @@ def _step(P, kind, row, steps_per_cmd, dt, step, max_events, stops, q, qd, z, e,
     step is cut there and the joint freed; at a kink of the controller's right-hand side the step
     is integrated afresh up to it. All keep the error of the events at the order of the
     integrator's, not of the step."""
-    t = step * dt
-    h_left = dt
+    h_left = h
     events = 0
     release = 1
     while True:
@@ -477,6 +508,10 @@ def _step(P, kind, row, steps_per_cmd, dt, step, max_events, stops, q, qd, z, e,
         s_clip = _first_clip(P, kind, row, steps_per_cmd, t, step, z, S, h_left, 1e-9 / h_left, q.shape[0] - 3)
         if s_clip < s_kink:
             s_kink = s_clip
+        if compliant:
+            s_comp = _first_compliant(P, q, qd, S, h_left, 1e-9 / h_left)
+            if s_comp < s_kink:
+                s_kink = s_comp
         if s_kink < s_hit and s_kink < s_rel and s_kink <= 1.0 and events < max_events:
             # RK4 across a kink (of the controller's right-hand side, or the clip of a command) is
             # only second order: integrate up to it afresh, go on from it
@@ -508,8 +543,70 @@ def _step(P, kind, row, steps_per_cmd, dt, step, max_events, stops, q, qd, z, e,
         events += 1
         t += h1
         h_left -= h1
-        if h_left <= 1e-12 * dt:
+        if h_left <= 1e-12 * h:
             return -1.0
+
+
+@jit(inline=True)
+def _step(P, kind, row, steps_per_cmd, dt, step, max_events, stops, compliant, n_sub, q, qd, z, e, lock, S, Wk, M, SS):  # pragma: no cover
+    """One physics step of ``dt`` from step ``step``; returns the time of divergence, or −1.
+    While a compliant stop is within reach, the step is taken as ``n_sub`` equal parts
+    (:func:`compliant_substeps`)."""
+    t = step * dt
+    if n_sub > 1 and _near_compliant(P, q, qd, dt):
+        h = dt / n_sub
+        for j in range(n_sub):
+            t_div = _substep(P, kind, row, steps_per_cmd, t + j * h, h, step, max_events, stops, compliant, q, qd, z, e,
+                             lock, S, Wk, M, SS)
+            if t_div >= 0.0:
+                return t_div
+        return -1.0
+    return _substep(P, kind, row, steps_per_cmd, t, dt, step, max_events, stops, compliant, q, qd, z, e, lock, S, Wk, M, SS)
+
+
+@jit(inline=True)
+def _near_compliant(P, q, qd, dt):  # pragma: no cover - compiled
+    """Whether some compliant stop is, or may be reached, within a step of ``dt``."""
+    for k in range(q.shape[0] - 3):
+        if P[F_KS, k] <= 0.0:
+            continue
+        p_ = q[3 + k] - q[2 + k]
+        m = 2.0 * dt * abs(qd[3 + k] - qd[2 + k]) + 1e-3
+        if p_ > P[F_UP, k] - m or p_ < P[F_LO, k] + m:
+            return True
+    return False
+
+
+#: the largest h λ of a compliant stop's own dynamics (its damping rate c g plus its natural
+#: frequency √(k g), g = D M⁻¹ Dᵀ of the joint) the step may take inside it: RK4 is accurate there
+COMPLIANT_H_LAMBDA = 0.5
+
+
+@jit()
+def compliant_substeps(P, q, qd, dt, S, Wk, M):  # pragma: no cover - compiled
+    """Parts a step of ``dt`` is split into while a compliant stop acts. The stop's damper on a
+    light joint is stiff: with g = D M⁻¹ Dᵀ of the joint in the free chain (3.3e5–4.2e5 on
+    mubot-5), the default stop's rate c g + √(k g) is 1,100–1,360 s⁻¹, h λ ≈ 2.7 at 2 ms (−7 %
+    of the speed of a fast gait, docs/physics.md "Time step"); evaluated at the initial pose."""
+    n = q.shape[0]
+    lam = 0.0
+    kinematics(P, q, qd, Wk)
+    mass_matrix(P, Wk, M)
+    cholesky(M)
+    x = S[R_QS, :n]
+    for k in range(n - 3):
+        if P[F_KS, k] <= 0.0:
+            continue
+        for i in range(n):
+            x[i] = 0.0
+        x[2 + k] = -1.0
+        x[3 + k] = 1.0
+        cholesky_solve(M, x, x)
+        g = x[3 + k] - x[2 + k]
+        lk = P[F_CS, k] * g + math.sqrt(P[F_KS, k] * g)
+        if lk > lam:
+            lam = lk
+    return max(1, int(math.ceil(dt * lam / COMPLIANT_H_LAMBDA)))
 
 
 @jit()
@@ -561,16 +658,21 @@ def _rollout_b(b, models, kind, rows, steps_per_cmd, dt, n_rec, steps_per_rec, s
     row = rows[b].copy()
     step = st.step[b]
     stops = False
+    compliant = False
     for k in range(nj):
         if P[F_STOPS, k] != 0.0:
             stops = True
-    # each joint's command may enter and leave its clip within a step
-    max_events = MAX_EVENTS_PER_JOINT * nj + dispatch.max_events(kind, row) + 2 * nj
+        if P[F_KS, k] > 0.0:
+            compliant = True
+    n_sub = compliant_substeps(P, q, qd, dt, S, Wk, M) if compliant else 1
+    # each joint's command may enter and leave its clip within a step, and a compliant stop have
+    # its entry, exit and the sign changes of its torque
+    max_events = MAX_EVENTS_PER_JOINT * nj + dispatch.max_events(kind, row) + 2 * nj + (4 * nj if compliant else 0)
     t_div = st.t_diverged[b] if st.diverged[b] else -1.0  # a rollout diverged in an earlier call stays frozen
     for r in range(n_rec + 1):
         if r > 0 and t_div < 0.0:
             for _ in range(steps_per_rec):
-                t_div = _step(P, kind, row, steps_per_cmd, dt, step, max_events, stops, q, qd, z, e, lock, S, Wk, M, SS)
+                t_div = _step(P, kind, row, steps_per_cmd, dt, step, max_events, stops, compliant, n_sub, q, qd, z, e, lock, S, Wk, M, SS)
                 if t_div >= 0.0:
                     break
                 if stops:

@@ -13,6 +13,7 @@ import time
 
 import numpy as np
 
+from mubot.optim import new_key
 from mubot.train.config import apply_overrides, load_train_config, resolve
 from mubot.train.loop import evaluate
 
@@ -36,18 +37,19 @@ def run_curve(preset: str, sets: list[str], seed: int, budget: int, noise: float
     far), and ``ask_s`` (seconds in ask + tell)."""
     cfg = resolve(apply_overrides(load_train_config(preset), [*sets, f"seed={seed}"]))
     opt = cfg.make_optimizer()
-    state = opt.init(seed)
+    key = new_key(seed)
+    state = opt.init(key)
     noise_rng = np.random.default_rng([seed, int(round(noise * 1000)), 7])
     n, best_measured, best_true = 0, -np.inf, -np.inf
     out: dict[str, list[float]] = {"rollouts": [], "rec": [], "best": [], "ask_s": []}
     while n < budget:
         t0 = time.perf_counter()
-        state, X = opt.ask(state)
+        X, state = opt.ask(state, key)
         t_ask = time.perf_counter() - t0
         r = evaluate(cfg, X).rewards
         measured = r + noise * ref * noise_rng.standard_normal(r.shape)
         t0 = time.perf_counter()
-        state, _ = opt.tell(state, measured)
+        state = opt.tell(state, X, measured)
         t_tell = time.perf_counter() - t0
         i = int(np.argmax(measured))
         if measured[i] > best_measured:

@@ -7,6 +7,7 @@ import json
 import numpy as np
 import pytest
 
+from mubot.optim import key_from_dict, key_to_dict, new_key
 from mubot.physics import Fluid
 from mubot.robot import load_robot
 
@@ -29,15 +30,17 @@ def lossless(robot, stops: bool = False):
 
 def run_optimizer(opt, f, rounds: int, seed: int = 0, checkpoint_at: int | None = None):
     """(final state, every asked point) of ``rounds`` ask/tell rounds of ``opt`` maximising ``f``;
-    at round ``checkpoint_at`` the state goes through JSON and back, as a checkpoint does."""
-    st = opt.init(seed)
+    at round ``checkpoint_at`` the state and the key go through JSON and back, as a checkpoint does."""
+    key = new_key(seed)
+    st = opt.init(key)
     seen = []
     for k in range(rounds):
         if k == checkpoint_at:
             st = opt.state_from_dict(json.loads(json.dumps(opt.state_to_dict(st))))
-        st, X = opt.ask(st)
+            key = key_from_dict(json.loads(json.dumps(key_to_dict(key))))
+        X, st = opt.ask(st, key)
         seen.append(X)
-        st, _ = opt.tell(st, f(X))
+        st = opt.tell(st, X, f(X))
     return st, np.concatenate(seen)
 
 

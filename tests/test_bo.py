@@ -14,7 +14,7 @@ pytest.importorskip("sklearn", reason='the optional extra: pip install "mubot[bo
 
 from mubot.cli.main import main  # noqa: E402
 from mubot.errors import ConfigError  # noqa: E402
-from mubot.optim import build_optimizer, optimizer_config  # noqa: E402
+from mubot.optim import build_optimizer, key_from_dict, key_to_dict, new_key, optimizer_config  # noqa: E402
 
 from .conftest import run_optimizer  # noqa: E402
 
@@ -65,9 +65,9 @@ def test_noisy_quadratic_incumbent_is_the_posterior_best_not_the_luckiest_rollou
     opt = _make({"rollouts": 5})
     st, _ = run_optimizer(opt, lambda X: quadratic(X) + 0.05 * rng.standard_normal(X.shape[0]), 12)
     assert quadratic(opt.mean(st)[None])[0] > -0.05
-    st, X = opt.ask(st)
-    _, info = opt.tell(st, quadratic(X) + 0.05 * rng.standard_normal(5))
-    assert info["noise_var"] > 1e-3  # the noise was fitted, not ignored (standardised units)
+    X, st = opt.ask(st, new_key(9))
+    st = opt.tell(st, X, quadratic(X) + 0.05 * rng.standard_normal(5))
+    assert opt.noise_var(st) > 1e-3  # the noise was fitted, not ignored (standardised units)
 
 
 def test_optimum_on_a_bound_and_the_log_scale():
@@ -102,16 +102,17 @@ def test_checkpoint_resumes_bit_for_bit(table):
 
 def test_corrupt_state_and_misuse():
     opt = _make({"rollouts": 2, "initial": 2})
-    st, _ = opt.ask(opt.init(0))
+    key = new_key(0)
+    X, st = opt.ask(opt.init(key), key)
     data = opt.state_to_dict(st)
     with pytest.raises(ValueError, match="incumbent"):
         opt.state_from_dict({**data, "incumbent": 5})
-    with pytest.raises(ValueError):
-        opt.state_from_dict({**data, "rng": {"bit_generator": "MT19937", "state": 1}})
+    with pytest.raises(ValueError, match="X: values must be finite"):
+        opt.state_from_dict({**data, "X": [[float("nan")] * 6]})
     with pytest.raises(ValueError, match="expected 2 finite rewards"):
-        opt.tell(st, np.array([1.0, np.nan]))
-    with pytest.raises(RuntimeError, match="ask\\(\\) twice"):
-        opt.ask(st)
+        opt.tell(st, X, np.array([1.0, np.nan]))
+    with pytest.raises(ValueError, match="finite 6-parameter vectors"):
+        opt.tell(st, X[:, :3], np.array([1.0, 0.0]))
 
 
 @pytest.mark.parametrize("table, message", [
@@ -205,13 +206,15 @@ def test_trust_region_from_the_first_batch_resumes_through_the_run_files():
     f = lambda X: quadratic(X) + 0.01 * np.sin(40 * X[:, 0])  # noqa: E731
     a, Xa = run_optimizer(opt, f, 6)
     assert all(math.isfinite(v) for v in a.tr)
-    st = opt.init(0)
+    key = new_key(0)
+    st = opt.init(key)
     for k in range(6):
         if k == 3:
             st = opt.state_from_dict(json.loads(json.dumps(plain(opt.state_to_dict(st)), allow_nan=False)))
-        st, X = opt.ask(st)
+            key = key_from_dict(json.loads(json.dumps(key_to_dict(key))))
+        X, st = opt.ask(st, key)
         np.testing.assert_array_equal(X, Xa[3 * k:3 * k + 3])
-        st, _ = opt.tell(st, f(X))
+        st = opt.tell(st, X, f(X))
     assert st.tr == a.tr
 
 
@@ -219,9 +222,10 @@ def test_the_start_is_asked_exactly_not_its_round_trip():
     # 0.1 on a log axis [0.05, 1] does not survive exp(log(.)) to the last bit
     opt = _make({"rollouts": 2, "initial": 3}, d=2, lo=[0.05, 0.0], hi=[1.0, 1.0], mu0=[0.1, 0.3])
     assert opt.log.tolist() == [True, False]
-    st, X = opt.ask(opt.init(0))
+    key = new_key(0)
+    X, st = opt.ask(opt.init(key), key)
     assert X[0].tolist() == [0.1, 0.3]
-    st, _ = opt.tell(st, np.array([1.0, 0.0]))  # the start is the best: the incumbent, exactly
+    st = opt.tell(st, X, np.array([1.0, 0.0]))  # the start is the best: the incumbent, exactly
     assert opt.mean(st).tolist() == [0.1, 0.3]
 
 
@@ -243,9 +247,10 @@ def test_bad_means_and_empty_warm_boxes_are_one_line_errors():
 def test_std_is_half_a_length_scale_inside_the_box():
     opt = _make({"rollouts": 4, "initial": 4}, d=2, lo=[-1.0, 0.0], hi=[1.0, 1.0])
     assert opt.log.tolist() == [False, False]
-    st, X = opt.ask(opt.init(3))
+    key = new_key(3)
+    X, st = opt.ask(opt.init(key), key)
     np.testing.assert_allclose(opt.std(st), [2 / math.sqrt(12), 1 / math.sqrt(12)])  # before a fit: uniform on the box
-    st, _ = opt.tell(st, quadratic(np.hstack([X, np.zeros((4, 4))])))
+    st = opt.tell(st, X, quadratic(np.hstack([X, np.zeros((4, 4))])))
     ls, u = np.exp(st.theta[1:3]), st.X[st.incumbent]
     half_extent = 0.5 * (np.minimum(u + ls / 2, 1.0) - np.maximum(u - ls / 2, 0.0)) * np.array([2.0, 1.0])
     np.testing.assert_allclose(opt.std(st), half_extent, rtol=1e-12)

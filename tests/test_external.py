@@ -4,11 +4,14 @@ in for the robot, is the training run itself; bad tells are refused."""
 from __future__ import annotations
 
 import json
+import math
 
 import numpy as np
 import pytest
 
 from mubot.cli.main import main
+from mubot.optim import key_to_dict, new_key
+from mubot.train.config import load_train_config, resolve
 from mubot.train.rundir import read_metrics
 
 SETS = ["--set", "optimizer.rollouts=5", "--set", "sim.duration_s=4.0"]
@@ -66,3 +69,44 @@ def test_negative_rewards_in_scientific_notation_are_values(tmp_path, capsys):
     capsys.readouterr()
     assert main(["tell", str(d), "--reward", "-5e-05", "--speed", "-5E-6", "--json"]) == 0  # not options
     assert json.loads(capsys.readouterr().out)["told"] == 1
+
+
+def _measured(parameters: dict) -> float:
+    """A stand-in for the robot's reward: a smooth function of the set, different for every set."""
+    return sum(math.sin(3.0 * v + i) for i, v in enumerate(parameters.values()))
+
+
+@pytest.mark.parametrize("name, sets", [("pgpe", []), ("cmaes", []), ("random", []), ("bo", ["optimizer.initial=4"])])
+def test_learn_round_trips_three_batches_with_every_optimizer(tmp_path, capsys, name, sets):
+    """Each batch asked whole, then told out of order by id (what failed for CMA-ES and random
+    search: their pending batch was not saved); the asked sets, the steps and the checkpoint are
+    those of the optimiser driven directly with the same rewards."""
+    d = tmp_path / "robot"
+    extra = [a for s in [f"optimizer.name={name}", "optimizer.rollouts=3", *sets] for a in ("--set", s)]
+    assert main(["learn", "init", "--out", str(d), "--episodes", "3", "--set", "sim.duration_s=4.0", *extra]) == 0
+    capsys.readouterr()
+    asked, stepped = [], []
+    for _ in range(3):
+        batch = []
+        for _ in range(3):
+            assert main(["ask", str(d), "--json"]) == 0
+            batch.append(json.loads(capsys.readouterr().out))
+        for a in reversed(batch):
+            assert main(["tell", str(d), "--id", a["id"], f"--reward={_measured(a['parameters'])!r}", "--json"]) == 0
+            stepped.append(json.loads(capsys.readouterr().out)["stepped"])
+        asked += batch
+    assert stepped == [False, False, True] * 3
+    assert [a["id"] for a in asked] == [f"{e}-{i}" for e in (1, 2, 3) for i in range(3)]
+    cfg = resolve(load_train_config(str(d / "config.toml")))
+    opt, key = cfg.make_optimizer(), new_key(cfg.seed)
+    st = opt.init(key)
+    for e in range(3):
+        X, st = opt.ask(st, key)
+        for i, x in enumerate(X):
+            assert list(asked[3 * e + i]["parameters"].values()) == x.tolist()  # bit for bit
+        st = opt.tell(st, X, np.array([_measured(dict(zip(cfg.space.names, x))) for x in X]))
+    ck = json.loads((d / "checkpoint.json").read_text())
+    assert ck["episodes_done"] == 3 and ck["state"] == json.loads(json.dumps(opt.state_to_dict(st)))
+    assert ck["key"] == key_to_dict(key)
+    assert not (d / "pending.json").exists()
+    assert main(["ask", str(d)]) == 2 and "all 3 episodes are told" in capsys.readouterr().err

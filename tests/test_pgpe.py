@@ -8,7 +8,7 @@ import pytest
 from scipy import stats
 
 from mubot.errors import ConfigError
-from mubot.optim import PGPE, PGPEConfig, PGPEState
+from mubot.optim import PGPE, PGPEConfig, PGPEState, key_from_dict, key_to_dict, new_key
 from mubot.optim import truncnorm as tn
 
 CASES = [  # (θ, μ, σ, a, b)
@@ -49,7 +49,7 @@ def test_truncated_samples_follow_scipy_truncnorm(mu, sigma, a, b):
 def test_symmetric_pairs_stay_inside_the_bounds_together():
     lo, hi = np.array([0.0, 0.0]), np.array([1.0, 10.0])
     opt = PGPE(PGPEConfig(popsize=400, symmetric=True), np.array([0.9, 5.0]), np.array([0.5, 3.0]), lo, hi)
-    st, X = opt.ask(opt.init(3))
+    X, st = opt.ask(opt.init(), new_key(3))
     plus, minus = X[0::2], X[1::2]
     np.testing.assert_allclose((plus + minus) / 2, np.broadcast_to([0.9, 5.0], plus.shape), atol=1e-12)
     assert np.all(X >= lo) and np.all(X <= hi)
@@ -58,17 +58,17 @@ def test_symmetric_pairs_stay_inside_the_bounds_together():
 
 def test_optimal_baseline_is_eq_3_13():
     opt = PGPE(PGPEConfig(popsize=8, eligibility="vanilla"), np.zeros(3), np.ones(3), -5 * np.ones(3), 5 * np.ones(3))
-    st, X = opt.ask(opt.init(0))
+    X, st = opt.ask(opt.init(), new_key(0))
     r = np.array([3.0, -1.0, 0.5, 2.0, 0.0, 1.0, -2.0, 4.0])
     g_mu, g_s = tn.eligibility(X, np.zeros(3), np.ones(3), -5.0, 5.0)
     g = np.concatenate([g_mu, g_s], axis=1)
     w = (g**2).sum(axis=1)
     b = (r * w).sum() / w.sum()
-    out = opt.gradients(st, r)
+    out = opt.gradients(st, X, r)
     assert out["baseline"] == pytest.approx(np.full(6, b))
     np.testing.assert_allclose(out["grad_mu"], np.mean(g_mu * (r - b)[:, None], axis=0), rtol=1e-12)
     pc = PGPE(PGPEConfig(popsize=8, eligibility="vanilla", baseline="optimal-per-component"), np.zeros(3), np.ones(3),
-              -5 * np.ones(3), 5 * np.ones(3)).gradients(st, r)
+              -5 * np.ones(3), 5 * np.ones(3)).gradients(st, X, r)
     np.testing.assert_allclose(pc["baseline"], (r[:, None] * g**2).sum(0) / (g**2).sum(0), rtol=1e-12)
 
 
@@ -107,17 +107,19 @@ def test_same_seed_same_run_and_checkpoint_round_trip():
     make = lambda: PGPE(cfg, np.zeros(d), np.ones(d), -3 * np.ones(d), 3 * np.ones(d))  # noqa: E731
     a, _ = make().optimize(_sphere, 30, seed=5)
     b, _ = make().optimize(_sphere, 30, seed=5)
-    assert np.array_equal(a.mu, b.mu) and np.array_equal(a.sigma, b.sigma) and a.rng == b.rng
-    # stop after 10, serialise, continue: identical to the uninterrupted run
+    assert np.array_equal(a.mu, b.mu) and np.array_equal(a.sigma, b.sigma)
+    # stop after 10, serialise state and key, continue: identical to the uninterrupted run
     opt = make()
-    st = opt.init(5)
+    key = new_key(5)
+    st = opt.init(key)
     for k in range(30):
         if k == 10:
             import json
 
             st = PGPEState.from_dict(json.loads(json.dumps(st.to_dict())))
-        st, X = opt.ask(st)
-        st, _ = opt.tell(st, _sphere(X))
+            key = key_from_dict(json.loads(json.dumps(key_to_dict(key))))
+        X, st = opt.ask(st, key)
+        st = opt.tell(st, X, _sphere(X))
     assert np.array_equal(st.mu, a.mu) and np.array_equal(st.sigma, a.sigma) and np.array_equal(st.m, a.m)
 
 
@@ -125,12 +127,12 @@ def test_sigma_floor_and_relative_cap():
     d = 3
     cfg = PGPEConfig(popsize=10, alpha_mu=0.0, alpha_sigma=50.0, sigma_min=1e-3, sigma_max_change=0.2)
     opt = PGPE(cfg, np.zeros(d), np.ones(d), -1 * np.ones(d), np.ones(d))
-    st = opt.init(0)
+    st, key = opt.init(), new_key(0)
     for _ in range(80):
         prev = st.sigma.copy()
-        st, X = opt.ask(st)
+        X, st = opt.ask(st, key)
         # rewards that punish spread: σ is pushed down hard every episode
-        st, _ = opt.tell(st, -np.sum(X**2, axis=1) * 1e3)
+        st = opt.tell(st, X, -np.sum(X**2, axis=1) * 1e3)
         assert np.all(st.sigma >= 2e-3 - 1e-15)  # floor: 1e-3 × the range 2
         assert np.all(st.sigma >= 0.8 * prev - 1e-15) and np.all(st.sigma <= 1.2 * prev + 1e-15)
     assert st.sigma.max() < 5e-3  # driven down to the floor's order, never below it
@@ -162,14 +164,14 @@ def test_symmetric_sampling_with_a_mean_on_each_bound(side):
     mu = np.where(np.arange(3) == 0, lo if side == "lower" else hi, (lo + hi) / 2)
     mu[2] = lo[2] if side == "lower" else hi[2]
     opt = PGPE(PGPEConfig(popsize=40, symmetric=True), mu, np.array([0.2, 0.3, 0.5]), lo, hi)
-    st = opt.init(11)
+    st, key = opt.init(), new_key(11)
     for _ in range(5):
         centre = opt.mean(st)
-        st, X = opt.ask(st)
+        X, st = opt.ask(st, key)
         assert np.all(np.isfinite(X)) and np.all(X >= lo) and np.all(X <= hi)
         assert X[:, 0].std() > 0.05 and X[:, 2].std() > 0.1  # exploration stays alive on the bound
         np.testing.assert_allclose((X[0::2, 1] + X[1::2, 1]) / 2, centre[1], atol=1e-12)  # the free coordinate stays paired
-        st, _ = opt.tell(st, -np.sum((X - mu) ** 2, axis=1))
+        st = opt.tell(st, X, -np.sum((X - mu) ** 2, axis=1))
         assert np.all(np.isfinite(st.mu)) and np.all(np.isfinite(st.sigma))
 
 
@@ -197,13 +199,13 @@ def test_log_space_maps_bounds_to_unit_interval_and_keeps_samples_inside():
     np.testing.assert_allclose(opt._to_x(hi), 1.0)
     np.testing.assert_allclose(opt._to_x(mu0), [np.log(4) / np.log(40), np.log(5) / np.log(20), 0.4])
     np.testing.assert_allclose(opt._to_theta(opt._to_x(mu0)), mu0)
-    st = opt.init(0)
+    st = opt.init()
     np.testing.assert_allclose(st.sigma, 0.2)  # sigma_init: a fraction of each (log-)range
     np.testing.assert_allclose(opt.mean(st), mu0)
-    st, X = opt.ask(st)
+    X, st = opt.ask(st, new_key(0))
     assert np.all(X >= lo) and np.all(X <= hi)
     # without sigma_init the given σ is carried through dx/dθ at the mean
-    st = PGPE(PGPEConfig(space="log"), mu0, 0.25 * mu0, lo, hi).init(0)
+    st = PGPE(PGPEConfig(space="log"), mu0, 0.25 * mu0, lo, hi).init()
     np.testing.assert_allclose(st.sigma, [0.25 / np.log(40), 0.25 / np.log(20), 3.0 / 30.0])
 
 

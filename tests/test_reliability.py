@@ -187,7 +187,8 @@ DAMAGE = [
     ("checkpoint.json", lambda ck: {**ck, "episodes_done": "3"}, "episodes_done: expected a whole number"),
     ("checkpoint.json", lambda ck: {**ck, "best": None}, "best: expected the best rollout so far"),
     ("checkpoint.json", lambda ck: {**ck, "state": {**ck["state"], "mu": ck["state"]["mu"][:-1]}}, "corrupt optimizer state (ValueError: mu: expected 6 values"),
-    ("checkpoint.json", lambda ck: {**ck, "state": {**ck["state"], "rng": {"bit_generator": "MT19937", "state": 1}}}, "corrupt optimizer state (ValueError: state must be for a PCG64"),
+    ("checkpoint.json", lambda ck: {**ck, "key": {"bit_generator": "MT19937", "state": 1}}, "corrupt optimizer state (ValueError: key: expected a PCG64"),
+    ("checkpoint.json", lambda ck: {**ck, "key": {**ck["key"], "state": 1}}, "corrupt optimizer state (TypeError"),
     ("final.json", lambda f: {k: v for k, v in f.items() if k != "initial"}, "final.json: missing 'initial'"),
     ("metrics.csv", lambda text: "\n".join(",".join(r.split(",")[:-1]) for r in text.splitlines()), "metrics.csv: missing column"),
 ]

@@ -1,14 +1,22 @@
 """The optimiser seam: what the training loop needs from an optimiser, and the registry that
 maps ``[optimizer] name`` to one.
 
-An optimiser maximises a reward over a box [lower, upper] with ask/tell over whole batches and
-an explicit state (so a checkpoint is its state as JSON and a resumed run continues bit for bit):
+An optimiser maximises a reward over a box [lower, upper] by ask/tell over whole batches, in the
+style of evosax: the state is an immutable value (``ask`` and ``tell`` return a new one and never
+change the one they are given), the random stream is the caller's ``key`` (a NumPy ``Generator``,
+the counterpart of a JAX key: the only thing an optimiser draws from), and ``tell`` is given the
+batch it scores, so no pending batch lives in the state::
 
-    opt = build_optimizer({"name": "pgpe", "rollouts": 15}, mean0, sigma0, lower, upper)
-    state = opt.init(seed)
-    state, X = opt.ask(state)          # (popsize, d), inside the bounds
-    state, info = opt.tell(state, r)   # r (popsize,) rewards of X
+    opt = build_optimizer("pgpe", config, mean0, sigma0, lower, upper)
+    key = new_key(seed)
+    state = opt.init(key)
+    x, state = opt.ask(state, key)     # x (popsize, d), inside the bounds
+    state = opt.tell(state, x, f)      # f (popsize,) rewards of x
     opt.mean(state), opt.std(state)    # the search distribution, parameter units
+
+A checkpoint is ``opt.state_to_dict(state)`` and ``key_to_dict(key)``: plain JSON values (lists,
+numbers, strings), never a pickle, so a resumed run continues bit for bit and reading a run
+directory someone sent cannot execute code.
 
 Adding an optimiser: a module with its config dataclass (``popsize`` among its fields, read
 from the key ``rollouts``), a ``from_table`` parser (:func:`config_from_table` is one) and a
@@ -25,7 +33,7 @@ import numpy as np
 
 from ..errors import check_keys
 
-__all__ = ["Optimizer", "config_from_table", "config_table"]
+__all__ = ["Optimizer", "checked_batch", "config_from_table", "config_table", "new_key", "key_to_dict", "key_from_dict"]
 
 C = TypeVar("C")
 
@@ -50,6 +58,25 @@ def config_table(config: Any) -> dict[str, Any]:
     return d
 
 
+def new_key(seed: int) -> np.random.Generator:
+    """The random stream of a run seeded by ``seed`` (PCG64)."""
+    return np.random.Generator(np.random.PCG64(seed))
+
+
+def key_to_dict(key: np.random.Generator) -> dict[str, Any]:
+    """The stream's position as plain JSON values."""
+    return key.bit_generator.state
+
+
+def key_from_dict(data: Any) -> np.random.Generator:
+    """The stream back from :func:`key_to_dict` (ValueError/TypeError/KeyError if corrupt)."""
+    key = np.random.Generator(np.random.PCG64())
+    if not isinstance(data, dict) or data.get("bit_generator") != "PCG64":
+        raise ValueError("key: expected a PCG64 bit-generator state")
+    key.bit_generator.state = data
+    return key
+
+
 @runtime_checkable
 class Optimizer(Protocol):
     """A batch ask/tell maximiser with an explicit, JSON-serialisable state."""
@@ -59,16 +86,18 @@ class Optimizer(Protocol):
         """Parameter vectors per ``ask``."""
         ...
 
-    def init(self, seed: int) -> Any:
-        """The initial state, its random stream seeded by ``seed``."""
+    def init(self, key: np.random.Generator) -> Any:
+        """The initial state (the few optimisers with a random initial design draw it from ``key``)."""
         ...
 
-    def ask(self, state: Any) -> tuple[Any, np.ndarray]:
-        """(state with the batch pending, the batch (popsize, d) in parameter units)."""
+    def ask(self, state: Any, key: np.random.Generator) -> tuple[np.ndarray, Any]:
+        """(the batch (popsize, d) in parameter units, inside the bounds; the state to tell it
+        to). ``state`` is not changed; the samples are drawn from ``key``."""
         ...
 
-    def tell(self, state: Any, rewards: np.ndarray) -> tuple[Any, dict[str, float]]:
-        """(updated state, diagnostics) from the rewards of the pending batch."""
+    def tell(self, state: Any, x: np.ndarray, f: np.ndarray) -> Any:
+        """The state updated by the rewards ``f`` (n,) of the batch ``x`` (n, d) that ``ask``
+        returned with ``state``; ``state`` is not changed, and telling it again gives the same result."""
         ...
 
     def mean(self, state: Any) -> np.ndarray:
@@ -86,3 +115,14 @@ class Optimizer(Protocol):
     def state_from_dict(self, data: dict[str, Any]) -> Any:
         """The state back from :meth:`state_to_dict` (raises ValueError/KeyError/TypeError if corrupt)."""
         ...
+
+
+def checked_batch(x: np.ndarray, f: np.ndarray, d: int) -> tuple[np.ndarray, np.ndarray]:
+    """(x, f) as float arrays, checked: x (n, d) finite, f (n,) finite (ValueError otherwise)."""
+    x, f = np.asarray(x, dtype=float), np.asarray(f, dtype=float)
+    if x.ndim != 2 or x.shape[1] != d or not np.all(np.isfinite(x)):
+        raise ValueError(f"optimizer: expected a batch of finite {d}-parameter vectors, got shape {x.shape}")
+    if f.shape != (x.shape[0],) or not np.all(np.isfinite(f)):
+        raise ValueError(f"optimizer: expected {x.shape[0]} finite rewards, got {np.size(f)} "
+                         f"({int(np.sum(~np.isfinite(f)))} not finite)")
+    return x, f

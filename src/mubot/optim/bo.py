@@ -23,9 +23,10 @@ Search box and warm start: the GP works in the unit cube mapped onto the CPG's b
 the CPG's parameters and search sigma as every optimiser gets them). The initial design is the
 mean itself (``include_mean``) and a Latin hypercube of the box.
 
-Determinism and resume: the state holds every observation, the generator's state and the
-fitted kernel hyper-parameters (log values, as scikit-learn keeps them); the GP is refitted
-from those alone, so a checkpoint written as JSON continues bit for bit. ``mean`` is the
+Determinism and resume: the state holds every observation, the seed of the next likelihood
+maximisation's restarts (drawn from the key at each ask) and the fitted kernel hyper-parameters
+(log values, as scikit-learn keeps them); the GP is refitted from those alone, so a checkpoint
+written as JSON continues bit for bit, and the state is immutable (ask and tell return a new one). ``mean`` is the
 incumbent (the observed point of highest posterior mean), ``std`` half the fitted length scales in
 parameter units (the distance over which the surrogate expects the reward to change).
 """
@@ -34,7 +35,7 @@ from __future__ import annotations
 
 import math
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -44,7 +45,7 @@ from scipy.special import erfcx, log_ndtr
 from scipy.stats import qmc  # its rng= argument: SciPy >= 1.15 (the extra asks for it)
 
 from ..errors import ConfigError, check_bool, check_choice, check_int, check_number
-from .base import config_from_table, config_table
+from .base import checked_batch, config_from_table, config_table
 
 try:  # an optional extra: the other optimisers run without it
     from sklearn.exceptions import ConvergenceWarning
@@ -118,18 +119,17 @@ def bo_config_from_dict(data: dict[str, Any]) -> BOConfig:
     return config_from_table(BOConfig, data)
 
 
-@dataclass
+@dataclass(frozen=True)
 class BOState:
     """Everything the search needs to continue; points in the unit cube of the search box."""
 
-    rng: dict  # numpy PCG64 bit-generator state
     design: np.ndarray  # initial-design points not yet asked (k, d)
     X: np.ndarray  # observed points (n, d)
     y: np.ndarray  # their rewards (n,)
+    fit_seed: int = 0  # seeds the next fit's likelihood restarts (drawn at each ask)
     theta: np.ndarray | None = None  # fitted kernel hyper-parameters (log), None before the first fit
     incumbent: int = -1  # index into X of the highest posterior mean; -1 before any data
-    pending: np.ndarray | None = None  # the batch of the last ask
-    tr: list[float] | None = None  # trust region: [side length (unit cube), successes, failures, best reward]
+    tr: tuple[float, ...] | None = None  # trust region: (side length (unit cube), successes, failures, best reward)
 
 
 class BayesOpt:
@@ -177,58 +177,47 @@ class BayesOpt:
         return np.clip((self._g(np.asarray(theta, dtype=float)) - self._glo) / (self._ghi - self._glo), 0.0, 1.0)
 
     # --- the seam
-    def init(self, seed: int) -> BOState:
-        rng = np.random.Generator(np.random.PCG64(seed))
+    def init(self, key: np.random.Generator) -> BOState:
+        """The initial design: the mean (``include_mean``) and a Latin hypercube drawn from ``key``."""
         d, n = self._u0.size, self.config.initial
-        lhs = qmc.LatinHypercube(d=d, rng=rng).random(n - 1 if self.config.include_mean else n)
+        lhs = qmc.LatinHypercube(d=d, rng=key).random(n - 1 if self.config.include_mean else n)
         design = np.vstack([self._u0[None], lhs]) if self.config.include_mean else lhs
-        return BOState(rng=rng.bit_generator.state, design=design, X=np.empty((0, d)), y=np.empty(0))
+        return BOState(design=design, X=np.empty((0, d)), y=np.empty(0))
 
-    def ask(self, state: BOState) -> tuple[BOState, np.ndarray]:
-        if state.pending is not None:
-            raise RuntimeError("optimizer: ask() twice without a tell()")
+    def ask(self, state: BOState, key: np.random.Generator) -> tuple[np.ndarray, BOState]:
+        """The next design points, then the acquisition's maximisers (drawing from ``key``)."""
         q = self.popsize
         take = state.design[:q]
         batch = [take]
         if take.shape[0] < q:
-            rng = self._rng(state)
-            batch.append(self._propose(state, q - take.shape[0], take, rng))
-            state.rng = rng.bit_generator.state
+            batch.append(self._propose(state, q - take.shape[0], take, key))
         first = state.X.shape[0] == 0 and self.config.include_mean and state.design.shape[0] == self.config.initial
-        state.design = state.design[take.shape[0]:]
-        state.pending = np.vstack(batch)
-        theta = self._to_theta(state.pending)
+        theta = self._to_theta(np.vstack(batch))
         if first:  # the start itself, not its round trip through the unit cube (an ulp off on log axes)
             theta[0] = self._mu0
-        return state, theta
+        return theta, replace(state, design=state.design[take.shape[0]:], fit_seed=int(key.integers(2**31 - 1)))
 
-    def tell(self, state: BOState, rewards: np.ndarray) -> tuple[BOState, dict[str, float]]:
-        r = np.asarray(rewards, dtype=float)
-        if state.pending is None:
-            raise RuntimeError("optimizer: tell() without a pending ask()")
-        if r.shape != (state.pending.shape[0],) or not np.all(np.isfinite(r)):
-            raise ValueError(f"optimizer: expected {state.pending.shape[0]} finite rewards, got {np.size(rewards)} "
-                             f"({int(np.sum(~np.isfinite(r)))} not finite)")
-        state.X = np.vstack([state.X, state.pending])
-        state.y = np.concatenate([state.y, r])
-        state.pending = None
-        rng = self._rng(state)
-        gp = self._fit(state, rng)
-        state.rng = rng.bit_generator.state
-        state.theta = gp.kernel_.theta.copy()
-        post = self._posterior(state)
-        mu = post.mean(state.X)
-        state.incumbent = int(np.argmax(mu))
-        if self.config.trust_region and state.design.shape[0] == 0:
-            state.tr = self._update_region(state.tr, float(r.max()), float(state.y[:-r.size].max()) if state.y.size > r.size else -np.inf)
-        return state, {"evaluations": float(state.y.size), "incumbent_mean": float(mu[state.incumbent]),
-                       "noise_var": post.noise, "best_observed": float(state.y.max())}
+    def tell(self, state: BOState, x: np.ndarray, f: np.ndarray) -> BOState:
+        """The observations ``x`` (parameter units) and their rewards ``f`` added, the GP refitted."""
+        x, r = checked_batch(x, f, self._u0.size)
+        X, y = np.vstack([state.X, self._to_u(x)]), np.concatenate([state.y, r])
+        gp = self._fit(X, y, state.fit_seed)
+        new = replace(state, X=X, y=y, theta=gp.kernel_.theta.copy())
+        mu = self._posterior(new).mean(X)
+        new = replace(new, incumbent=int(np.argmax(mu)))
+        if self.config.trust_region and new.design.shape[0] == 0:
+            new = replace(new, tr=self._update_region(state.tr, float(r.max()), float(state.y.max()) if state.y.size else -np.inf))
+        return new
 
-    def _update_region(self, tr: list[float] | None, batch_best: float, before: float) -> list[float]:
+    def noise_var(self, state: BOState) -> float:
+        """The fitted white-noise variance (standardised reward units²; NaN before a fit)."""
+        return math.nan if state.theta is None else self._posterior(state).noise
+
+    def _update_region(self, tr: tuple[float, ...] | None, batch_best: float, before: float) -> tuple[float, ...]:
         """TuRBO's rule: the side doubles after 3 batches in a row that improved on the best
         reward, halves after max(4, d)/q that did not; a region shrunk below 0.5⁷ reopens whole."""
         if tr is None and not math.isfinite(before):  # the first batch: the bar to beat, neither success nor failure
-            return [TR_INIT, 0.0, 0.0, batch_best]
+            return (TR_INIT, 0.0, 0.0, batch_best)
         length, succ, fail, best = tr if tr is not None else [TR_INIT, 0.0, 0.0, before]
         if batch_best > best + 1e-3 * abs(best):
             succ, fail, best = succ + 1, 0.0, batch_best
@@ -240,7 +229,7 @@ class BayesOpt:
             length, fail = length / 2, 0.0
         if length < TR_MIN:
             length = TR_MAX
-        return [length, succ, fail, best]
+        return (length, succ, fail, best)
 
     def mean(self, state: BOState) -> np.ndarray:
         """The incumbent (the observed point of highest posterior mean; mean0 before any data)."""
@@ -263,8 +252,8 @@ class BayesOpt:
         def arr(a):
             return None if a is None else a.tolist()
 
-        return {"rng": state.rng, "design": arr(state.design), "X": arr(state.X), "y": arr(state.y), "theta": arr(state.theta),
-                "incumbent": state.incumbent, "pending": arr(state.pending), "tr": state.tr}
+        return {"design": arr(state.design), "X": arr(state.X), "y": arr(state.y), "fit_seed": state.fit_seed, "theta": arr(state.theta),
+                "incumbent": state.incumbent, "tr": None if state.tr is None else list(state.tr)}
 
     def state_from_dict(self, data: dict[str, Any]) -> BOState:
         d = self._u0.size
@@ -280,34 +269,28 @@ class BayesOpt:
         X, y = arr("X", 2), arr("y", 1)
         if X.shape[0] != y.shape[0]:
             raise ValueError(f"X has {X.shape[0]} points, y {y.shape[0]} rewards")
-        np.random.Generator(np.random.PCG64()).bit_generator.state = data["rng"]  # raises on a corrupt stream state
         incumbent = int(data["incumbent"])
         if not -1 <= incumbent < X.shape[0]:
             raise ValueError(f"incumbent: index {incumbent} outside the {X.shape[0]} observations")
-        return BOState(rng=data["rng"], design=arr("design", 2), X=X, y=y, theta=arr("theta", 1, optional=True),
-                       incumbent=incumbent, pending=arr("pending", 2, optional=True),
-                       tr=None if data.get("tr") is None else [float(v) for v in data["tr"]])
+        # the previous release kept its stream ("rng", now the caller's key) and no fit_seed
+        seed = data["fit_seed"] if "fit_seed" in data else int(np.random.Generator(np.random.PCG64(0)).integers(2**31 - 1))
+        return BOState(design=arr("design", 2), X=X, y=y, fit_seed=int(seed), theta=arr("theta", 1, optional=True),
+                       incumbent=incumbent, tr=None if data.get("tr") is None else tuple(float(v) for v in data["tr"]))
 
     # --- the surrogate
-    @staticmethod
-    def _rng(state: BOState) -> np.random.Generator:
-        rng = np.random.Generator(np.random.PCG64())
-        rng.bit_generator.state = state.rng
-        return rng
-
     def _kernel(self, d: int):
         noise = ("fixed", JITTER) if self.config.noise == "none" else ((JITTER, self.config.noise_max), 1e-2)
         return (ConstantKernel(1.0, (1e-2, 1e2)) * Matern(length_scale=np.full(d, 0.3), length_scale_bounds=(self.config.length_min, 1e1), nu=2.5)
                 + WhiteKernel(noise_level=noise[1], noise_level_bounds=noise[0]))
 
-    def _fit(self, state: BOState, rng: np.random.Generator) -> GaussianProcessRegressor:
+    def _fit(self, X: np.ndarray, y: np.ndarray, seed: int) -> GaussianProcessRegressor:
         """The GP on the observations, its hyper-parameters fitted afresh by maximum likelihood
-        (restarts drawn from ``rng``)."""
-        gp = GaussianProcessRegressor(self._kernel(state.X.shape[1]), alpha=1e-10, n_restarts_optimizer=self.config.restarts,
-                                      random_state=np.random.RandomState(int(rng.integers(2**31 - 1))))
+        (restarts seeded by ``seed``)."""
+        gp = GaussianProcessRegressor(self._kernel(X.shape[1]), alpha=1e-10, n_restarts_optimizer=self.config.restarts,
+                                      random_state=np.random.RandomState(seed))
         with warnings.catch_warnings(), threadpool_limits(1):  # a length scale at its bound is information, not an error
             warnings.simplefilter("ignore", ConvergenceWarning)
-            return gp.fit(state.X, self._transform(state.y))
+            return gp.fit(X, self._transform(y))
 
     def _transform(self, y: np.ndarray) -> np.ndarray:
         """Rewards → the GP's targets: the tail below the median compressed logarithmically

@@ -26,14 +26,14 @@ Schaul et al. 2011) with truncated sampling.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
 
 from ..errors import ConfigError, check_bool, check_choice, check_int, check_number
 from . import truncnorm
-from .base import config_from_table, config_table
+from .base import checked_batch, config_from_table, config_table
 from .steps import StepRule, ascent_step
 
 __all__ = ["PGPEConfig", "PGPEState", "PGPE", "pgpe_config_from_dict"]
@@ -103,20 +103,16 @@ def pgpe_config_from_dict(data: dict[str, Any]) -> PGPEConfig:
     return config_from_table(PGPEConfig, data)
 
 
-@dataclass
+@dataclass(frozen=True)
 class PGPEState:
-    """Everything the optimizer needs to continue, in its internal coordinates."""
+    """Everything the optimizer needs to continue, in its internal coordinates (immutable: ask
+    and tell return a new state)."""
 
     mu: np.ndarray
     sigma: np.ndarray
     episode: int = 0
-    rng: dict = field(default_factory=dict)  # numpy PCG64 bit-generator state
     m: np.ndarray | None = None  # Adam first moment / ClipUp velocity
     v: np.ndarray | None = None  # Adam second moment
-    # the batch of the last ask, kept for tell
-    pending: np.ndarray | None = None
-    pending_lo: np.ndarray | None = None
-    pending_hi: np.ndarray | None = None
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
@@ -127,8 +123,10 @@ class PGPEState:
 
     @staticmethod
     def from_dict(d: dict[str, Any]) -> "PGPEState":
-        kw = dict(d)
-        for k in ("mu", "sigma", "m", "v", "pending", "pending_lo", "pending_hi"):
+        # the previous release's state also held its random stream and the pending batch
+        # ("rng", "pending", "pending_lo", "pending_hi"): the stream is now the caller's key
+        kw = {k: d[k] for k in ("mu", "sigma", "episode", "m", "v") if k in d}
+        for k in ("mu", "sigma", "m", "v"):
             if kw.get(k) is not None:
                 kw[k] = np.asarray(kw[k], dtype=float)
         return PGPEState(**kw)
@@ -217,17 +215,16 @@ class PGPE:
             a = getattr(state, k, None)
             if a is not None and np.shape(a) != (d,):
                 raise ValueError(f"{k}: expected {d} values, got shape {np.shape(a)}")
-        np.random.Generator(np.random.PCG64()).bit_generator.state = state.rng  # raises on a corrupt stream state
         return state
 
-    def init(self, seed: int) -> PGPEState:
-        rng = np.random.Generator(np.random.PCG64(seed))
+    def init(self, key: np.random.Generator | None = None) -> PGPEState:
+        """The initial μ and σ (no random draw: ``key`` is unused)."""
         if self.config.sigma_init is not None:
             s0 = self.config.sigma_init * self._range
         else:  # the given σ, in internal units (the log space: through dx/dθ at the initial mean)
             s0 = self._sigma0 / self._dtheta_dx(self._to_x(self._mu0))
         sigma = np.clip(s0, self.sigma_floor, self.sigma_ceiling)
-        return PGPEState(mu=self._to_x(self._mu0), sigma=sigma, rng=rng.bit_generator.state)
+        return PGPEState(mu=self._to_x(self._mu0), sigma=sigma)
 
     def mean(self, state: PGPEState) -> np.ndarray:
         """Current mean μ in parameter units."""
@@ -238,21 +235,27 @@ class PGPE:
         return state.sigma * self._dtheta_dx(state.mu)
 
     # --- ask / tell
-    def ask(self, state: PGPEState) -> tuple[PGPEState, np.ndarray]:
-        """Sample a batch of ``popsize`` parameter vectors (popsize, d), in parameter units."""
+    def ask(self, state: PGPEState, key: np.random.Generator) -> tuple[np.ndarray, PGPEState]:
+        """A batch of ``popsize`` parameter vectors (popsize, d), in parameter units, drawn from
+        ``key``; the state is unchanged (tell recovers the samples from the batch)."""
         c = self.config
-        rng = np.random.Generator(np.random.PCG64())
-        rng.bit_generator.state = state.rng
         mu, sigma = state.mu, state.sigma
         lo, hi = self._xlo, self._xhi
         if c.symmetric:
-            x, plo, phi = self._symmetric_pairs(rng, mu, sigma, lo, hi)
+            x = self._symmetric_pairs(key, mu, sigma, lo, hi)
         else:
-            x = truncnorm.sample(rng, mu, sigma, lo, hi, (c.popsize, mu.size))
-            plo = np.broadcast_to(lo, x.shape).copy()
-            phi = np.broadcast_to(hi, x.shape).copy()
-        new = replace(state, rng=rng.bit_generator.state, pending=x, pending_lo=plo, pending_hi=phi)
-        return new, np.clip(self._to_theta(x), self.lower, self.upper)
+            x = truncnorm.sample(key, mu, sigma, lo, hi, (c.popsize, mu.size))
+        return np.clip(self._to_theta(x), self.lower, self.upper), state
+
+    def _truncation(self, state: PGPEState) -> tuple[np.ndarray, np.ndarray]:
+        """The bounds each coordinate's sample was truncated to at ``state`` (internal units):
+        the box, or for symmetric sampling the pair's room around μ where it was paired."""
+        lo, hi = self._xlo, self._xhi
+        if not self.config.symmetric:
+            return lo, hi
+        room = np.minimum(state.mu - lo, hi - state.mu)
+        paired = room >= MIN_PAIR_ROOM * state.sigma
+        return np.where(paired, state.mu - room, lo), np.where(paired, state.mu + room, hi)
 
     def _symmetric_pairs(self, rng, mu, sigma, lo, hi):
         """Pairs μ ± ε, each ε truncated to ±(room to the nearest bound) so both stay inside.
@@ -269,12 +272,10 @@ class PGPE:
         x = np.empty((c.popsize, mu.size))
         x[0::2] = mu + eps
         x[1::2] = mu - eps
-        plo = np.broadcast_to(np.where(paired, mu - room, lo), x.shape).copy()
-        phi = np.broadcast_to(np.where(paired, mu + room, hi), x.shape).copy()
         if not paired.all():
             free = ~paired
             x[:, free] = truncnorm.sample(rng, mu[free], sigma[free], lo[free], hi[free], (c.popsize, int(free.sum())))
-        return x, plo, phi
+        return x
 
     def _shape(self, rewards: np.ndarray) -> np.ndarray:
         if self.config.fitness_shaping == "centered-rank":
@@ -298,16 +299,17 @@ class PGPE:
             return (rewards - rewards.mean()) / sd if sd > 0 else np.zeros_like(rewards)
         return rewards
 
-    def gradients(self, state: PGPEState, rewards: np.ndarray) -> dict[str, np.ndarray]:
-        """Eligibilities, baseline and the gradient estimates of eq. 3.7 for the pending batch."""
+    def gradients(self, state: PGPEState, theta: np.ndarray, rewards: np.ndarray) -> dict[str, np.ndarray]:
+        """Eligibilities, baseline and the gradient estimates of eq. 3.7 for the batch ``theta``
+        (parameter units) asked at ``state``."""
         c = self.config
-        x = state.pending
-        if x is None:
-            raise RuntimeError("optimizer: tell() without a pending ask()")
-        r = self._shape(np.asarray(rewards, dtype=float))
-        if r.shape != (x.shape[0],) or not np.all(np.isfinite(r)):
-            raise ValueError(f"optimizer: expected {x.shape[0]} finite rewards, got {np.shape(rewards)}")
-        g_mu, g_sigma = truncnorm.eligibility(x, state.mu, state.sigma, state.pending_lo, state.pending_hi)
+        theta, rewards = checked_batch(theta, rewards, self.lower.size)
+        x = self._to_x(theta)
+        r = self._shape(rewards)
+        if not np.all(np.isfinite(r)):
+            raise ValueError("optimizer: the shaped rewards are not finite")
+        plo, phi = self._truncation(state)
+        g_mu, g_sigma = truncnorm.eligibility(x, state.mu, state.sigma, np.broadcast_to(plo, x.shape), np.broadcast_to(phi, x.shape))
         if c.eligibility == "natural":
             s2 = state.sigma**2
             g_mu, g_sigma = g_mu * s2, g_sigma * s2
@@ -327,10 +329,14 @@ class PGPE:
         d = x.shape[1]
         return {"grad_mu": grad[:d], "grad_sigma": grad[d:], "baseline": b, "shaped": r}
 
-    def tell(self, state: PGPEState, rewards: np.ndarray) -> tuple[PGPEState, dict[str, Any]]:
-        """Update μ and σ from the rewards of the pending batch (eq. 3.14–3.15)."""
+    def tell(self, state: PGPEState, x: np.ndarray, f: np.ndarray) -> PGPEState:
+        """μ and σ updated from the rewards ``f`` of the batch ``x`` asked at ``state`` (eq. 3.14–3.15)."""
+        return self.step(state, x, f)[0]
+
+    def step(self, state: PGPEState, x: np.ndarray, f: np.ndarray) -> tuple[PGPEState, dict[str, float]]:
+        """(:meth:`tell`'s state, diagnostics: the baseline, the gradients' and the step's norms)."""
         c = self.config
-        gr = self.gradients(state, rewards)
+        gr = self.gradients(state, x, f)
         g_mu, g_sigma = gr["grad_mu"], gr["grad_sigma"]
         t = state.episode + 1
         step, m, v = ascent_step(c.step_rule(), g_mu, state.m, state.v, t)
@@ -340,7 +346,7 @@ class PGPE:
         if c.sigma_max_change is not None:
             sigma = np.clip(sigma, state.sigma * (1 - c.sigma_max_change), state.sigma * (1 + c.sigma_max_change))
         sigma = np.clip(sigma, self.sigma_floor, self.sigma_ceiling)
-        new = PGPEState(mu=mu, sigma=sigma, episode=t, rng=state.rng, m=m, v=v)
+        new = PGPEState(mu=mu, sigma=sigma, episode=t, m=m, v=v)
         info = {"baseline": float(np.mean(gr["baseline"])), "grad_mu_norm": float(np.linalg.norm(g_mu)),
                 "grad_sigma_norm": float(np.linalg.norm(g_sigma)), "step_norm": float(np.linalg.norm(step))}
         return new, info
@@ -348,11 +354,12 @@ class PGPE:
     def optimize(self, f, episodes: int, seed: int = 0) -> tuple[PGPEState, list[float]]:
         """Maximise ``f`` (batch (popsize, d) → rewards (popsize,)) for ``episodes`` updates;
         returns the final state and the mean reward of each batch."""
-        state = self.init(seed)
+        key = np.random.Generator(np.random.PCG64(seed))
+        state = self.init(key)
         history = []
         for _ in range(episodes):
-            state, X = self.ask(state)
+            X, state = self.ask(state, key)
             r = np.asarray(f(X), dtype=float)
             history.append(float(r.mean()))
-            state, _ = self.tell(state, r)
+            state = self.tell(state, X, r)
         return state, history

@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import ConfigError, check_int
-from .base import config_from_table
+from .base import checked_batch, config_from_table
 
 __all__ = ["RandomConfig", "RandomSearch", "random_config_from_dict"]
 
@@ -32,12 +32,10 @@ def random_config_from_dict(data: dict[str, Any]) -> RandomConfig:
     return config_from_table(RandomConfig, data)
 
 
-@dataclass
+@dataclass(frozen=True)
 class RandomState:
-    rng: np.random.Generator
     best_reward: float = -math.inf
     best: np.ndarray | None = None
-    pending: np.ndarray | None = None
 
 
 class RandomSearch:
@@ -55,25 +53,18 @@ class RandomSearch:
     def popsize(self) -> int:
         return self.config.popsize
 
-    def init(self, seed: int) -> RandomState:
-        return RandomState(np.random.Generator(np.random.PCG64(seed)))
+    def init(self, key: np.random.Generator | None = None) -> RandomState:
+        return RandomState()
 
-    def ask(self, state: RandomState) -> tuple[RandomState, np.ndarray]:
-        X = self.lower + state.rng.random((self.popsize, self.lower.size)) * (self.upper - self.lower)
-        state.pending = X
-        return state, X.copy()
+    def ask(self, state: RandomState, key: np.random.Generator) -> tuple[np.ndarray, RandomState]:
+        return self.lower + key.random((self.popsize, self.lower.size)) * (self.upper - self.lower), state
 
-    def tell(self, state: RandomState, rewards: np.ndarray) -> tuple[RandomState, dict[str, float]]:
-        r = np.asarray(rewards, dtype=float)
-        if state.pending is None:
-            raise RuntimeError("optimizer: tell() without a pending ask()")
-        if r.shape != (state.pending.shape[0],) or not np.all(np.isfinite(r)):
-            raise ValueError(f"optimizer: expected {state.pending.shape[0]} finite rewards, got {np.shape(rewards)}")
+    def tell(self, state: RandomState, x: np.ndarray, f: np.ndarray) -> RandomState:
+        x, r = checked_batch(x, f, self.lower.size)
         i = int(np.argmax(r))
         if r[i] > state.best_reward:
-            state.best_reward, state.best = float(r[i]), state.pending[i].copy()
-        state.pending = None
-        return state, {"best_reward": state.best_reward}
+            return RandomState(float(r[i]), x[i].copy())
+        return state
 
     def mean(self, state: RandomState) -> np.ndarray:
         """The best parameters seen (the initial mean before any)."""
@@ -84,12 +75,14 @@ class RandomSearch:
         return (self.upper - self.lower) / math.sqrt(12.0)
 
     def state_to_dict(self, state: RandomState) -> dict[str, Any]:
-        return {"rng": state.rng.bit_generator.state, "best_reward": state.best_reward if state.best is not None else None,
+        return {"best_reward": state.best_reward if state.best is not None else None,
                 "best": None if state.best is None else state.best.tolist()}
 
     def state_from_dict(self, data: dict[str, Any]) -> RandomState:
-        rng = np.random.Generator(np.random.PCG64())
-        rng.bit_generator.state = data["rng"]
-        best = data["best"]
-        return RandomState(rng, -math.inf if best is None else float(data["best_reward"]),
-                           None if best is None else np.asarray(best, dtype=float))
+        best = data["best"]  # (the previous release's "rng" is now the caller's key)
+        if best is None:
+            return RandomState()
+        best = np.asarray(best, dtype=float)
+        if best.shape != self.lower.shape or not np.all(np.isfinite(best)):
+            raise ValueError(f"best: expected {self.lower.size} finite values")
+        return RandomState(float(data["best_reward"]), best)

@@ -17,6 +17,7 @@ import numpy as np
 
 from .. import outputs
 from ..cpg import CPGRollout, Start, analyze, cpg_rollout
+from ..optim import display_name
 from ..sim import SimConfig
 from ..train.config import TrainConfig
 from ..train.runfiles import RunFiles, open_run
@@ -65,7 +66,7 @@ def _zoom(t_end: float, period: float) -> tuple[float, float]:
 
 def _figures(run: RunFiles, rr: RunRollout, zoom: tuple[float, float]) -> dict:
     cfg, rec = rr.cfg, rr.rollout.recording
-    opt = {"pgpe": "PGPE", "cmaes": "CMA-ES", "random": "random search"}.get(cfg.optimizer_name, cfg.optimizer_name)
+    opt = display_name(cfg.optimizer_name)
     return {
         "learning_curve.png": figures.learning_curve(run.metrics, title=f"{cfg.name}: {opt} learning (mean ± σ)"),
         "parameters.png": figures.parameter_histories(run.metrics, cfg.space.names, title=f"{cfg.name}: parameter distributions"),

@@ -38,7 +38,7 @@ import tomli_w
 
 from ..cpg import MODES, CPGSpec, ParameterSpace, cpg_from_dict, load_cpg
 from ..errors import ConfigError, check_choice, check_int, check_keys, check_number
-from ..optim import Optimizer, build_optimizer, optimizer_config
+from ..optim import DEFAULT_OPTIMIZER, Optimizer, build_optimizer, optimizer_config
 from ..physics.fluid import Fluid, fluid_from_dict
 from ..presets import PresetDir
 from ..rewards import Reward, reward_from_spec
@@ -134,7 +134,7 @@ def set_values(data: dict, pairs: list[tuple[str, Any]], field: str = "override"
             if not isinstance(node.get(p, {}), dict):
                 raise ConfigError(f"{field}: {'.'.join(parts[:-1])} is not a table")
             node = node.setdefault(p, {})
-        if parts == ["optimizer", "name"] and value != node.get("name", "pgpe"):
+        if parts == ["optimizer", "name"] and value != node.get("name", DEFAULT_OPTIMIZER):
             node = out["optimizer"] = _switched_optimizer(node, value)
         node[parts[-1]] = copy.deepcopy(value)
     return out

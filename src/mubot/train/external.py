@@ -3,8 +3,8 @@ set, run it, tell its reward; the optimiser steps when a whole batch has been to
 
 The run directory is a training run's (config.toml, metrics.csv, checkpoint.json, meta.json, the
 lock), so ``mubot report`` reads it; ``pending.json`` holds the batch being measured: its
-parameter sets, which were handed out, the rewards told so far, and the optimiser's state after
-the ask. A reward for a set that was never asked is refused, and so is one told twice.
+parameter sets (the batch ``ask`` returned, given back to ``tell``), which were handed out, the
+rewards told so far, and the optimiser's state and random stream after the ask. A reward for a set that was never asked is refused, and so is one told twice.
 
 With the simulator standing in for the robot, each told reward being what ``mubot train``
 computes for that set, the run is the training run: same batches, same μ and σ, bit for bit
@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import ConfigError, RunDirError, check_number
+from ..optim import key_to_dict, new_key
 from .config import TrainConfig
 from .identity import check_identity, identity_fields
 from .loop import _columns, _update_best, _versions, _written
@@ -45,8 +46,8 @@ def init_external(cfg: TrainConfig, run_dir: str | Path) -> Path:
     return d
 
 
-def _load(d: Path) -> tuple[TrainConfig, Any, Any, dict | None, int]:
-    """(config, optimiser, state, best so far, episodes done) of an external run."""
+def _load(d: Path) -> tuple[TrainConfig, Any, Any, Any, dict | None, int]:
+    """(config, optimiser, state, random stream, best so far, episodes done) of an external run."""
     check_run_dir(d, require=("config.toml", "meta.json"))
     meta = read_json(d / "meta.json")
     if not isinstance(meta, dict) or not meta.get("external"):
@@ -57,13 +58,14 @@ def _load(d: Path) -> tuple[TrainConfig, Any, Any, dict | None, int]:
         ck = check_identity(ck, cfg, f"{d}/checkpoint.json", written=_written(d))
         for k in ("speed_m_s", "fastest_m_s"):  # speeds nobody measured are null in JSON
             ck["best"][k] = math.nan if ck["best"][k] is None else ck["best"][k]
-        opt, state = checked_state(cfg, ck, f"{d}/checkpoint.json")
-        return cfg, opt, state, ck, ck["episodes_done"]
+        opt, state, key = checked_state(cfg, ck, f"{d}/checkpoint.json")
+        return cfg, opt, state, key, ck, ck["episodes_done"]
     opt = cfg.make_optimizer()
-    return cfg, opt, opt.init(cfg.seed), None, 0
+    key = new_key(cfg.seed)
+    return cfg, opt, opt.init(key), key, None, 0
 
 
-def _pending(d: Path, cfg: TrainConfig, opt, state, done: int) -> dict:
+def _pending(d: Path, cfg: TrainConfig, opt, state, key, done: int) -> dict:
     """The batch being measured, asking the optimiser for a new one when none is open."""
     if (d / PENDING).is_file():
         p = read_json(d / PENDING)
@@ -71,20 +73,20 @@ def _pending(d: Path, cfg: TrainConfig, opt, state, done: int) -> dict:
             raise RunDirError(f"{d}/{PENDING}: does not belong to episode {done + 1} of this run")
         return p
     mu, sigma = opt.mean(state), opt.std(state)
-    state_next, X = opt.ask(state)
+    X, state_next = opt.ask(state, key)
     return {"episode": done + 1, "X": np.asarray(X).tolist(), "asked": [False] * len(X), "rewards": [None] * len(X),
             "speeds": [None] * len(X), "powers": [None] * len(X), "mu": mu.tolist(), "sigma": sigma.tolist(),
-            "state": opt.state_to_dict(state_next)}
+            "state": opt.state_to_dict(state_next), "key": key_to_dict(key)}
 
 
 def ask(run_dir: str | Path) -> dict[str, Any]:
     """The next parameter set to measure: {id, episode, rollout, parameters, ...}."""
     d = Path(run_dir)
     with RunLock(d):
-        cfg, opt, state, _, done = _load(d)
+        cfg, opt, state, key, _, done = _load(d)
         if done >= cfg.episodes:
             raise ConfigError(f"{d}: all {cfg.episodes} episodes are told; raise episodes in config.toml to go on")
-        p = _pending(d, cfg, opt, state, done)
+        p = _pending(d, cfg, opt, state, key, done)
         free = [i for i, a in enumerate(p["asked"]) if not a]
         if not free:
             waiting = [i for i, r in enumerate(p["rewards"]) if r is None]
@@ -116,10 +118,10 @@ def tell(run_dir: str | Path, reward: float, speed: float | None = None, power: 
     reward = check_number(reward, "--reward")
     extra = {k: None if v is None else check_number(v, f"--{k}") for k, v in (("speed", speed), ("power", power))}
     with RunLock(d):
-        cfg, opt, state, ck, done = _load(d)
+        cfg, opt, state, key, ck, done = _load(d)
         if not (d / PENDING).is_file():
             raise ConfigError(f"{d}: nothing was asked; run mubot ask {d} first")
-        p = _pending(d, cfg, opt, state, done)
+        p = _pending(d, cfg, opt, state, key, done)
         waiting = [i for i, (a, r) in enumerate(zip(p["asked"], p["rewards"])) if a and r is None]
         i = waiting[0] if ident is None and waiting else (_parse_id(ident, p) if ident is not None else None)
         if i is None or not p["asked"][i]:
@@ -143,7 +145,8 @@ def _step(d: Path, cfg: TrainConfig, opt, p: dict, ck: dict | None, done: int) -
     """The batch is whole: tell the optimiser, log the episode, checkpoint, close the batch."""
     X, r = np.asarray(p["X"]), np.asarray(p["rewards"], dtype=float)
     v, pw = _nan(p["speeds"]), _nan(p["powers"])
-    state, _ = opt.tell(opt.state_from_dict(p["state"]), r)
+    _, asked, key = checked_state(cfg, p, f"{d}/{PENDING}")
+    state = opt.tell(asked, X, r)
     m = {"mean_forward_speed_m_s": v, "diverged": np.zeros(len(r), dtype=bool)}
     best = _update_best(ck["best"] if ck else None, done, r, X, m)
     nanmax = (lambda a: float(np.nanmax(a)) if np.isfinite(a).any() else math.nan)
@@ -159,7 +162,7 @@ def _step(d: Path, cfg: TrainConfig, opt, p: dict, ck: dict | None, done: int) -
     metrics.append(row)
     rollouts = (ck["rollouts_done"] if ck else 0) + len(r)
     write_json(d / "checkpoint.json", {"episodes_done": done + 1, "rollouts_done": rollouts, **identity_fields(cfg),
-                                       "state": opt.state_to_dict(state), "best": best})
+                                       "state": opt.state_to_dict(state), "key": key_to_dict(key), "best": best})
     (d / PENDING).unlink()
     return {"episode": done + 1, "told": len(r), "rollouts": len(r), "stepped": True, "reward_mean": float(r.mean()),
             "best_reward": best["reward"], "mean": cfg.space.as_dict(opt.mean(state))}

@@ -26,7 +26,7 @@ import tomli_w
 from ..version import __version__
 from ..cpg import CPGRollout, Start, cpg_controller, cpg_rollout, gait_stats, write_cpg_toml
 from ..errors import ConfigError, RunDirError
-from ..optim import Optimizer
+from ..optim import Optimizer, key_to_dict, new_key
 from ..sim import SimConfig
 from ..sim.config import whole_multiple
 from ..sim.io import write_joint_angles_csv, write_voltages_csv
@@ -148,6 +148,7 @@ class _Run:
     run_dir: Path
     opt: Optimizer
     state: Any
+    key: np.random.Generator  # the run's random stream: the optimiser's samples
     done: int
     best: dict | None
     initial: dict
@@ -169,21 +170,22 @@ def _start(cfg: TrainConfig, run_dir: Path, opt: Optimizer, metrics: MetricsLog,
     ev0 = evaluate(cfg, cfg.space.defaults()[None])
     initial = {"parameters": cfg.space.as_dict(cfg.space.defaults()), **_summary_of(ev0)}
     meta = {"versions": _versions(), "seed": cfg.seed, "sessions": [], "initial": initial}
-    return _Run(cfg, run_dir, opt, opt.init(cfg.seed), 0, None, initial, meta, metrics)
+    key = new_key(cfg.seed)
+    return _Run(cfg, run_dir, opt, opt.init(key), key, 0, None, initial, meta, metrics)
 
 
 def _resume(cfg: TrainConfig, run_dir: Path, opt: Optimizer, metrics: MetricsLog) -> _Run:
     where = f"{run_dir}/checkpoint.json"
     ck = checked_checkpoint(read_json(run_dir / "checkpoint.json"), where, cfg.space.dim)
     migrated = check_identity(ck, cfg, where, written=_written(run_dir))
-    _, state = checked_state(cfg, ck, where)
+    _, state, key = checked_state(cfg, ck, where)
     if migrated is not ck:  # a checkpoint of an older schema: rewritten before config.toml is
         write_json(run_dir / "checkpoint.json", migrated)
     meta = read_json(run_dir / "meta.json")
     if not isinstance(meta, dict) or not isinstance(meta.get("initial"), dict):
         raise RunDirError(f"{run_dir}/meta.json: missing the initial evaluation ('initial')")
     metrics.start(keep_rows=ck["episodes_done"])
-    return _Run(cfg, run_dir, opt, state, ck["episodes_done"], ck["best"], meta["initial"], meta, metrics, ck["rollouts_done"])
+    return _Run(cfg, run_dir, opt, state, key, ck["episodes_done"], ck["best"], meta["initial"], meta, metrics, ck["rollouts_done"])
 
 
 def _update_best(best: dict | None, ep: int, r: np.ndarray, X: np.ndarray, m: dict) -> dict:
@@ -205,7 +207,7 @@ def _episode(run: _Run, ep: int) -> dict:
     cfg, opt = run.cfg, run.opt
     names = cfg.space.names
     mu, sigma = opt.mean(run.state), opt.std(run.state)
-    state_next, X = opt.ask(run.state)
+    X, state_next = opt.ask(run.state, run.key)
     # the mean's rollout rides in the same batch: one more row costs next to nothing
     both = run.evaluator(cfg, np.vstack([X, mu[None]]))
     k = X.shape[0]
@@ -219,7 +221,7 @@ def _episode(run: _Run, ep: int) -> dict:
                 fh.write(f"episode {ep + 1}: rollout {i} diverged at t = {tdiv[i]:.4f} s; reward "
                          f"{cfg.reward.divergence_penalty:g}; parameters {cfg.space.as_dict(X[i])}\n")
     run.best = _update_best(run.best, ep, r, X, m)
-    state_next, _ = opt.tell(state_next, r)
+    state_next = opt.tell(state_next, X, r)
     row = {"episode": ep + 1, "rollouts": k, "reward_mean": r.mean(), "reward_std": r.std(), "reward_min": r.min(),
            "reward_max": r.max(), "speed_mean_m_s": m["mean_forward_speed_m_s"].mean(),
            "speed_best_m_s": m["mean_forward_speed_m_s"].max(),
@@ -235,6 +237,7 @@ def _episode(run: _Run, ep: int) -> dict:
     run.rollouts += k
     write_json(run.run_dir / "checkpoint.json", {"episodes_done": ep + 1, "rollouts_done": run.rollouts,
                                                  **identity_fields(cfg), "state": opt.state_to_dict(run.state),
+                                                 "key": key_to_dict(run.key),
                                                  "best": run.best})
     run.done = ep + 1
     return {"episode": ep + 1, "episodes": cfg.episodes, "reward_mean": float(r.mean()), "reward_std": float(r.std()),

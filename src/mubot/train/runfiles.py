@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import RunDirError
+from ..optim import key_from_dict
 from .config import TrainConfig
 from .rundir import check_run_dir, load_run_config, read_json, read_metrics
 
@@ -79,18 +80,23 @@ def checked_checkpoint(data: Any, where: str, d: int) -> dict:
 
 
 def checked_state(cfg: TrainConfig, ck: dict, where: str):
-    """(optimizer, state) of a checked checkpoint: the optimizer's state read back, its mean and
-    σ ``cfg.space.dim`` finite numbers."""
+    """(optimizer, state, key) of a checked checkpoint (or of ``pending.json``, which holds the
+    same two entries): the optimizer's state read back, its mean and σ ``cfg.space.dim`` finite
+    numbers, and the run's random stream. A checkpoint of the previous release kept the stream
+    inside the state (``state.rng``): it is migrated; its pycma pickle (CMA-ES) is refused unread."""
     opt = cfg.make_optimizer()
     try:
         state = opt.state_from_dict(ck["state"])
         mean, std = opt.mean(state), opt.std(state)
+        key = key_from_dict(ck["key"] if "key" in ck else ck["state"]["rng"])
+    except RunDirError as exc:
+        raise RunDirError(f"{where}: {exc}") from None
     except (KeyError, TypeError, ValueError, IndexError, AttributeError) as exc:
         raise RunDirError(f"{where}: corrupt optimizer state ({exc.__class__.__name__}: {exc})") from None
     d = cfg.space.dim
     if np.shape(mean) != (d,) or np.shape(std) != (d,) or not (np.all(np.isfinite(mean)) and np.all(np.isfinite(std))):
         raise RunDirError(f"{where}: the optimizer state (mu, sigma) is not {d} finite parameters")
-    return opt, state
+    return opt, state, key
 
 
 def _checked_final(data: Any, where: str, names: list[str]) -> dict:
@@ -155,7 +161,7 @@ class RunFiles:
         if which == "best-final":
             last = ck["best"]["last_episode"]
             return dict(zip(names, last["parameters"])), f"best rollout of episode {last['episode']} (unfinished run)"
-        opt, state = checked_state(self.cfg, ck, f"{self.path}/checkpoint.json")
+        opt, state, _ = checked_state(self.cfg, ck, f"{self.path}/checkpoint.json")
         return dict(zip(names, map(float, opt.mean(state)))), f"current mean (after episode {ep}, unfinished run)"
 
 

@@ -19,7 +19,9 @@ time settings, the fluid, the optimizer and the reward::
     [reward]     preset = "thesis-trial1"  (or terms = [...], divergence_penalty)
     [backend]    kind = "local" | "ray", actors, address  (where rollouts run; never their numbers)
     [evaluation] starts, aggregate = "mean" | "min", ramp_s, state_perturbation, pose_perturbation_rad,
-                 seed  (the robust objective: each reward over K perturbed starts, a soft start)
+                 seed  (the robust objective: each reward over K perturbed starts, a soft start),
+                 noise, noise_reference  (a noisy robot: σ = noise × noise_reference on the rewards
+                 the optimiser sees; the answer is reported noise-free)
     [verification] starts, state_perturbation, pose_perturbation_rad, seed, tolerance  (how the
                  answer is checked at the end: dt/2, dt/4, perturbed starts; mubot.train.evaluation)
 

@@ -10,6 +10,8 @@ at once)::
     state_perturbation = 0.05     # standard deviation of each CPG neuron's initial x and x'
     pose_perturbation_rad = 0.05  # rad: standard deviation of each joint's initial angle
     seed = 0                      # of the perturbed starts (the same K starts for every rollout)
+    noise = 0.0                   # measurement noise on the rewards the optimiser sees (below)
+    noise_reference = 0.0         # reward units: noise is a fraction of it; 0: noise is absolute
 
 ``[verification]`` (what every training's answer is checked against at its end, and ``mubot
 verify``)::
@@ -25,6 +27,13 @@ deviate of standard deviation ``state_perturbation`` (the states are dimensionle
 eq. 2.1) and bends each joint of the body, at rest, to a normal deviate of ``pose_perturbation_rad``
 rad clipped to 90 % of its range (the head at the origin, heading along x). Start 0 is always the
 unperturbed one, so ``starts = 1`` is the plain rollout from rest.
+
+``noise`` makes a training a stand-in for a noisy robot, to rehearse a physical campaign: every
+rollout's reward, as the optimiser is told it (and as metrics.csv's reward columns and the best
+rollout so far record it), carries Gaussian noise of standard deviation σ = ``noise`` ×
+``noise_reference`` (σ = ``noise`` in reward units when ``noise_reference`` is 0), drawn per
+(seed, episode) so a resumed run draws the same (:func:`measured`). Everything the run reports of
+its answer (final.json, best.json's evaluation, ``final_speed_m_s``) is re-simulated without it.
 """
 
 from __future__ import annotations
@@ -38,7 +47,7 @@ from ..errors import ConfigError, check_choice, check_int, check_keys, check_num
 from ..robot import Robot
 
 __all__ = ["AGGREGATES", "Perturbation", "EvaluationSettings", "VerificationSettings", "evaluation_from_dict",
-           "verification_from_dict", "perturbed_starts", "aggregate"]
+           "verification_from_dict", "measured", "perturbed_starts", "aggregate"]
 
 AGGREGATES = ("mean", "min")
 #: the largest number of starts a table may ask for
@@ -74,9 +83,19 @@ class EvaluationSettings:
     aggregate: str = "mean"
     ramp_s: float = 0.0
     perturbation: Perturbation = Perturbation()
+    noise: float = 0.0
+    noise_reference: float = 0.0
+
+    @property
+    def noise_sigma(self) -> float:
+        """The measurement noise's standard deviation, reward units."""
+        return self.noise * self.noise_reference if self.noise_reference > 0 else self.noise
 
     def to_dict(self) -> dict[str, Any]:
-        return {"starts": self.starts, "aggregate": self.aggregate, "ramp_s": self.ramp_s, **self.perturbation.to_dict()}
+        out = {"starts": self.starts, "aggregate": self.aggregate, "ramp_s": self.ramp_s, **self.perturbation.to_dict()}
+        if self.noise or self.noise_reference:  # absent from tables that do not use it
+            out.update(noise=self.noise, noise_reference=self.noise_reference)
+        return out
 
 
 @dataclass(frozen=True)
@@ -103,11 +122,14 @@ def _table(table: Any, where: str, keys: tuple[str, ...]) -> dict:
 
 def evaluation_from_dict(table: Any) -> EvaluationSettings:
     """The ``[evaluation]`` table (None: the defaults)."""
-    t = _table(table, "evaluation", ("starts", "aggregate", "ramp_s", "state_perturbation", "pose_perturbation_rad", "seed"))
+    t = _table(table, "evaluation", ("starts", "aggregate", "ramp_s", "state_perturbation", "pose_perturbation_rad", "seed",
+                                     "noise", "noise_reference"))
     return EvaluationSettings(check_int(t.get("starts", 1), "evaluation.starts", minimum=1, maximum=MAX_STARTS),
                               check_choice(t.get("aggregate", "mean"), "evaluation.aggregate", AGGREGATES),
                               check_number(t.get("ramp_s", 0.0), "evaluation.ramp_s", minimum=0.0, maximum=1.0e3),
-                              _perturbation(t, "evaluation", 0))
+                              _perturbation(t, "evaluation", 0),
+                              check_number(t.get("noise", 0.0), "evaluation.noise", minimum=0.0, maximum=1.0e6),
+                              check_number(t.get("noise_reference", 0.0), "evaluation.noise_reference", minimum=0.0, maximum=1.0e12))
 
 
 def verification_from_dict(table: Any) -> VerificationSettings:
@@ -117,6 +139,16 @@ def verification_from_dict(table: Any) -> VerificationSettings:
                                 _perturbation(t, "verification", 1),
                                 check_number(t.get("tolerance", 0.01), "verification.tolerance", minimum=0.0, strict_min=True,
                                              maximum=1.0))
+
+
+def measured(rewards: np.ndarray, ev: EvaluationSettings, seed: int, episode: int) -> np.ndarray:
+    """The rewards of episode ``episode`` (1, 2, …) as a robot with ``ev``'s measurement noise
+    reports them: each plus a normal deviate of σ = ``ev.noise_sigma``, from a stream of its own
+    seeded by (``seed``, ``episode``); the rewards themselves when there is no noise."""
+    r = np.asarray(rewards, dtype=float)
+    if ev.noise_sigma == 0:
+        return r
+    return r + ev.noise_sigma * np.random.default_rng([seed, episode, 0x6E6F6973]).standard_normal(r.shape)
 
 
 def perturbed_starts(robot: Robot, n_states: int, k: int, p: Perturbation) -> tuple[np.ndarray, np.ndarray]:

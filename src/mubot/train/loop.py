@@ -31,7 +31,7 @@ from ..sim import SimConfig
 from ..sim.config import whole_multiple
 from ..sim.io import write_joint_angles_csv, write_voltages_csv
 from .config import TrainConfig
-from .evaluation import aggregate, perturbed_starts
+from .evaluation import aggregate, measured, perturbed_starts
 from .identity import check_identity, identity_fields
 from .verify import Problem, flag_line, verify
 from .rundir import MetricsLog, RunLock, read_json, write_atomic, write_json
@@ -211,7 +211,7 @@ def _episode(run: _Run, ep: int) -> dict:
     # the mean's rollout rides in the same batch: one more row costs next to nothing
     both = run.evaluator(cfg, np.vstack([X, mu[None]]))
     k = X.shape[0]
-    r = both.rewards[:k]
+    r = measured(both.rewards[:k], cfg.evaluation, cfg.seed, ep + 1)  # what the optimiser sees ([evaluation] noise)
     m = {key: v[:k] for key, v in both.metrics.items()}
     div = np.nonzero(m["diverged"])[0]
     if div.size:

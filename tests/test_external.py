@@ -29,11 +29,12 @@ def _round(d, capsys) -> dict:
 
 def test_forty_measured_rounds_are_the_training_run(tmp_path, capsys):
     d = tmp_path / "robot"
-    assert main(["learn", "init", "--out", str(d), "--episodes", "8", *SETS]) == 0
+    # in-loop: the asked cpg.toml, simulated by mubot simulate, is what the training rolls out
+    assert main(["learn", "init", "thesis-trial1-in-loop", "--out", str(d), "--episodes", "8", *SETS]) == 0
     capsys.readouterr()
     told = [_round(d, capsys) for _ in range(40)]
     assert sum(t["stepped"] for t in told) == 8 and told[-1]["episode"] == 8
-    assert main(["train", "--episodes", "8", *SETS, "--out", str(tmp_path / "sim"), "--quiet"]) == 0
+    assert main(["train", "thesis-trial1-in-loop", "--episodes", "8", *SETS, "--out", str(tmp_path / "sim"), "--quiet"]) == 0
     capsys.readouterr()
     ext, ref = read_metrics(d), read_metrics(tmp_path / "sim")
     for col in ("reward_mean", "reward_max", "best_so_far_reward", *(c for c in ref if c.startswith(("mu_", "sigma_")))):
@@ -57,8 +58,10 @@ def test_tells_that_do_not_match_an_ask_are_refused(tmp_path, capsys):
     assert "not a set of the open episode 1" in capsys.readouterr().err
     assert main(["tell", str(d), "--id", first, "--reward", "nan"]) == 2
     assert main(["tell", str(d), "--id", first, "--reward", "0.5"]) == 0
-    assert main(["tell", str(d), "--id", first, "--reward", "0.5"]) == 2
+    assert main(["tell", str(d), "--id", first, "--reward", "0.6"]) == 2
     assert "was told already" in capsys.readouterr().err
+    assert main(["tell", str(d), "--id", first, "--reward", "0.5"]) == 0  # a retried tell: no change
+    assert "told already with these values; nothing changed" in capsys.readouterr().out
     assert main(["ask", str(tmp_path)]) == 2
 
 

@@ -4,16 +4,29 @@ set, run it, tell its reward; the optimiser steps when a whole batch has been to
 The run directory is a training run's (config.toml, metrics.csv, checkpoint.json, meta.json, the
 lock), so ``mubot report`` reads it; ``pending.json`` holds the batch being measured: its
 parameter sets (the batch ``ask`` returned, given back to ``tell``), which were handed out, the
-rewards told so far, and the optimiser's state and random stream after the ask. A reward for a set that was never asked is refused, and so is one told twice.
+rewards told so far, and the optimiser's state and random stream after the ask. A reward for a set that was never asked is refused, and so is one told twice (the same
+reward told again is no change: a command retried after a kill).
+
+Every command is a sequence of whole-file replacements, each leaving the run in a state the next
+command continues from, so ``kill -9`` at any point loses nothing told and files nothing twice:
+
+- ``ask`` marks a set handed out only after its files exist and it was printed (``deliver``); a
+  set killed before that is handed out again, the same set under the same id;
+- ``tell`` records the reward (one write of ``pending.json``); when the batch is whole the step
+  appends the episode to metrics.csv and writes checkpoint.json (the step's one commit), then
+  removes ``pending.json``. A command finding a whole batch not yet stepped steps it first, and
+  one finding the batch of an episode already checkpointed removes it.
 
 With the simulator standing in for the robot, each told reward being what ``mubot train``
 computes for that set, the run is the training run: same batches, same μ and σ, bit for bit
-(tests/test_external.py).
+(tests/test_external.py; kills at every write: tests/test_faults.py).
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -24,12 +37,14 @@ from ..optim import key_to_dict, new_key
 from .config import TrainConfig
 from .identity import check_identity, identity_fields
 from .loop import _columns, _update_best, _versions, _written
-from .rundir import MetricsLog, RunLock, check_run_dir, load_run_config, read_json, write_atomic, write_json
-from .runfiles import checked_checkpoint, checked_state
+from .rundir import MetricsLog, RunLock, check_run_dir, load_run_config, read_json, remove_temporaries, write_atomic, write_json
+from .runfiles import checked_checkpoint, checked_pending, checked_state
 
-__all__ = ["init_external", "ask", "tell"]
+__all__ = ["init_external", "ask", "tell", "MAX_MEASURED"]
 
 PENDING = "pending.json"
+#: the largest magnitude of a told reward, speed or power (their squares must stay finite)
+MAX_MEASURED = 1e100
 
 
 def init_external(cfg: TrainConfig, run_dir: str | Path) -> Path:
@@ -46,12 +61,31 @@ def init_external(cfg: TrainConfig, run_dir: str | Path) -> Path:
     return d
 
 
-def _load(d: Path) -> tuple[TrainConfig, Any, Any, Any, dict | None, int]:
-    """(config, optimiser, state, random stream, best so far, episodes done) of an external run."""
+@dataclass
+class _Ext:
+    """An external run as read under its lock: where it stands and its open batch (or None)."""
+
+    d: Path
+    cfg: TrainConfig
+    opt: Any
+    state: Any
+    key: Any  # the run's random stream (the optimiser's samples)
+    ck: dict | None
+    done: int
+    pending: dict | None = None
+
+    @property
+    def where(self) -> str:
+        return f"{self.d}/{PENDING}"
+
+
+def _load(d: Path) -> _Ext:
+    """The run in ``d`` with an interrupted step finished and a stale batch removed."""
     check_run_dir(d, require=("config.toml", "meta.json"))
     meta = read_json(d / "meta.json")
     if not isinstance(meta, dict) or not meta.get("external"):
         raise RunDirError(f"{d}: not an external-reward run (make one with mubot learn init)")
+    remove_temporaries(d, (PENDING, "checkpoint.json", "metrics.csv"))
     cfg = load_run_config(d)
     if (d / "checkpoint.json").is_file():
         ck = checked_checkpoint(read_json(d / "checkpoint.json"), f"{d}/checkpoint.json", cfg.space.dim)
@@ -59,110 +93,192 @@ def _load(d: Path) -> tuple[TrainConfig, Any, Any, Any, dict | None, int]:
         for k in ("speed_m_s", "fastest_m_s"):  # speeds nobody measured are null in JSON
             ck["best"][k] = math.nan if ck["best"][k] is None else ck["best"][k]
         opt, state, key = checked_state(cfg, ck, f"{d}/checkpoint.json")
-        return cfg, opt, state, key, ck, ck["episodes_done"]
-    opt = cfg.make_optimizer()
-    key = new_key(cfg.seed)
-    return cfg, opt, opt.init(key), key, None, 0
-
-
-def _pending(d: Path, cfg: TrainConfig, opt, state, key, done: int) -> dict:
-    """The batch being measured, asking the optimiser for a new one when none is open."""
+        run = _Ext(d, cfg, opt, state, key, ck, ck["episodes_done"])
+    else:
+        opt, key = cfg.make_optimizer(), new_key(cfg.seed)
+        run = _Ext(d, cfg, opt, opt.init(key), key, None, 0)
     if (d / PENDING).is_file():
-        p = read_json(d / PENDING)
-        if not isinstance(p, dict) or p.get("episode") != done + 1 or len(p.get("X", [])) != len(p.get("rewards", [])):
-            raise RunDirError(f"{d}/{PENDING}: does not belong to episode {done + 1} of this run")
-        return p
+        p = checked_pending(read_json(d / PENDING), run.where, cfg.space.dim)
+        if p["episode"] == run.done and run.done > 0:  # stepped; killed before its removal
+            (d / PENDING).unlink()
+        elif p["episode"] != run.done + 1:
+            raise RunDirError(f"{run.where}: the batch of episode {p['episode']}, but the run is at episode {run.done + 1}")
+        else:
+            if "identity" in p:
+                check_identity(p, cfg, run.where)
+            run.pending = p
+            if all(r is not None for r in p["rewards"]):  # told whole; killed before the step
+                _step(run)
+    return run
+
+
+def _new_batch(run: _Ext) -> dict:
+    """Ask the optimiser for the next batch (written before any of it is handed out)."""
+    opt, state = run.opt, run.state
     mu, sigma = opt.mean(state), opt.std(state)
-    X, state_next = opt.ask(state, key)
-    return {"episode": done + 1, "X": np.asarray(X).tolist(), "asked": [False] * len(X), "rewards": [None] * len(X),
-            "speeds": [None] * len(X), "powers": [None] * len(X), "mu": mu.tolist(), "sigma": sigma.tolist(),
-            "state": opt.state_to_dict(state_next), "key": key_to_dict(key)}
+    X, state_next = opt.ask(state, run.key)
+    n = len(X)
+    p = {"episode": run.done + 1, "X": np.asarray(X).tolist(), "asked": [False] * n, "rewards": [None] * n,
+         "speeds": [None] * n, "powers": [None] * n, "mu": mu.tolist(), "sigma": sigma.tolist(),
+         "state": opt.state_to_dict(state_next), "key": key_to_dict(run.key), "optimizer": run.cfg.optimizer_name,
+         **identity_fields(run.cfg)}
+    write_json(run.d / PENDING, p)
+    return p
 
 
-def ask(run_dir: str | Path) -> dict[str, Any]:
-    """The next parameter set to measure: {id, episode, rollout, parameters, ...}."""
-    d = Path(run_dir)
-    with RunLock(d):
-        cfg, opt, state, key, _, done = _load(d)
-        if done >= cfg.episodes:
-            raise ConfigError(f"{d}: all {cfg.episodes} episodes are told; raise episodes in config.toml to go on")
-        p = _pending(d, cfg, opt, state, key, done)
-        free = [i for i, a in enumerate(p["asked"]) if not a]
-        if not free:
-            waiting = [i for i, r in enumerate(p["rewards"]) if r is None]
-            raise ConfigError(f"{d}: every set of episode {p['episode']} is out; tell the rewards of "
-                              + ", ".join(f"{p['episode']}-{i}" for i in waiting) + " first")
-        i = free[0]
-        p["asked"][i] = True
-        write_json(d / PENDING, p)
+def _result(run: _Ext, i: int) -> dict[str, Any]:
+    p = run.pending
     x = np.asarray(p["X"][i])
     return {"id": f"{p['episode']}-{i}", "episode": p["episode"], "rollout": i, "rollouts": len(p["X"]),
-            "parameters": cfg.space.as_dict(x), "vector": x, "cfg": cfg}
+            "parameters": run.cfg.space.as_dict(x), "vector": x, "cfg": run.cfg}
 
 
-def _parse_id(ident: str, p: dict) -> int:
+def ask(run_dir: str | Path, deliver: Callable[[dict[str, Any]], None] | None = None) -> dict[str, Any]:
+    """The next parameter set to measure: {id, episode, rollout, parameters, ...}. ``deliver(set)``
+    (the command's files and output) runs under the run's lock; the set counts as handed out
+    only once it has returned."""
+    d = Path(run_dir)
+    with RunLock(d, create=False):
+        run = _load(d)
+        if run.done >= run.cfg.episodes:
+            raise ConfigError(f"{d}: all {run.cfg.episodes} episodes are told; raise episodes in config.toml to go on")
+        if run.pending is None:
+            run.pending = _new_batch(run)
+        p = run.pending
+        free = [i for i, a in enumerate(p["asked"]) if not a]
+        if not free:
+            raise ConfigError(f"{d}: every set of episode {p['episode']} is out; tell the rewards of "
+                              + ", ".join(_ids(p, _outstanding(p))) + " first")
+        res = _result(run, free[0])
+        if deliver is not None:
+            deliver(res)
+        p["asked"][free[0]] = True
+        write_json(d / PENDING, p)
+    return res
+
+
+def _ids(p: dict, indices: list[int]) -> list[str]:
+    return [f"{p['episode']}-{i}" for i in indices]
+
+
+def _outstanding(p: dict) -> list[int]:
+    return [i for i, (a, r) in enumerate(zip(p["asked"], p["rewards"])) if a and r is None]
+
+
+def _parse_id(ident: str) -> tuple[int, int]:
     try:
         ep, i = (int(v) for v in str(ident).split("-"))
     except ValueError:
         raise ConfigError(f"--id: expected EPISODE-ROLLOUT as printed by mubot ask (e.g. 3-0), got {ident!r}") from None
+    return ep, i
+
+
+def _which(run: _Ext, ident: str | None) -> int:
+    """The rollout of the open batch a tell is for: ``ident``, or the one set that is out."""
+    p = run.pending
+    if ident is None:
+        out = _outstanding(p)
+        if len(out) > 1:
+            raise ConfigError(f"--id: {len(out)} sets are out ({', '.join(_ids(p, out))}); say which with --id")
+        if not out:
+            raise ConfigError(f"{run.d}: no asked set is waiting; run mubot ask {run.d} first")
+        return out[0]
+    ep, i = _parse_id(ident)
     if ep != p["episode"] or not 0 <= i < len(p["X"]):
         raise ConfigError(f"--id: {ident} is not a set of the open episode {p['episode']}")
+    if not p["asked"][i] and not (run.d / "asks" / ident).is_dir():  # files written, killed before it was marked
+        raise ConfigError(f"--id: {ident} was never asked")
     return i
+
+
+def _told_before(run: _Ext, ident: str | None, told: tuple) -> dict[str, Any] | None:
+    """The answer to a tell of a set whose episode is already stepped (a tell retried after a
+    kill): the same values are no change, others are refused."""
+    last = (run.ck or {}).get("last_batch")
+    if ident is None or last is None or _parse_id(ident)[0] != last["episode"]:
+        return None
+    i = _parse_id(ident)[1]
+    if not 0 <= i < len(last["rewards"]):
+        return None
+    before = (last["rewards"][i], last["speeds"][i], last["powers"][i])
+    if before != told:
+        raise ConfigError(f"--id: {ident} was told already (reward {before[0]!r}; episode {last['episode']} is stepped)")
+    return {"id": ident, "episode": last["episode"], "told": len(last["rewards"]), "rollouts": len(last["rewards"]),
+            "stepped": True, "already": True, "reward_mean": float(np.mean(last["rewards"])), "best_reward": run.ck["best"]["reward"],
+            "mean": run.cfg.space.as_dict(run.opt.mean(run.state))}
+
+
+def _measured(value: float | None, field: str) -> float | None:
+    return None if value is None else check_number(value, field, minimum=-MAX_MEASURED, maximum=MAX_MEASURED)
 
 
 def tell(run_dir: str | Path, reward: float, speed: float | None = None, power: float | None = None,
          ident: str | None = None) -> dict[str, Any]:
     """Record the measured reward (speed m/s and power per actuator W if known) of an asked set
-    (``ident``; default the oldest asked and untold); steps the optimiser when the batch is whole."""
+    (``ident``; default the one set that is out); steps the optimiser when the batch is whole."""
     d = Path(run_dir)
-    reward = check_number(reward, "--reward")
-    extra = {k: None if v is None else check_number(v, f"--{k}") for k, v in (("speed", speed), ("power", power))}
-    with RunLock(d):
-        cfg, opt, state, key, ck, done = _load(d)
-        if not (d / PENDING).is_file():
+    told = (_measured(reward, "--reward"), _measured(speed, "--speed"), _measured(power, "--power"))
+    with RunLock(d, create=False):
+        run = _load(d)
+        again = _told_before(run, ident, told)
+        if again is not None:
+            return again
+        if run.pending is None:
             raise ConfigError(f"{d}: nothing was asked; run mubot ask {d} first")
-        p = _pending(d, cfg, opt, state, key, done)
-        waiting = [i for i, (a, r) in enumerate(zip(p["asked"], p["rewards"])) if a and r is None]
-        i = waiting[0] if ident is None and waiting else (_parse_id(ident, p) if ident is not None else None)
-        if i is None or not p["asked"][i]:
-            raise ConfigError(f"--id: {p['episode']}-{i} was never asked" if i is not None else f"{d}: no asked set is waiting")
+        p = run.pending
+        i = _which(run, ident)
+        ident = f"{p['episode']}-{i}"
         if p["rewards"][i] is not None:
-            raise ConfigError(f"--id: {p['episode']}-{i} was told already (reward {p['rewards'][i]!r})")
-        p["rewards"][i], p["speeds"][i], p["powers"][i] = reward, extra["speed"], extra["power"]
+            before = (p["rewards"][i], p["speeds"][i], p["powers"][i])
+            if before != told:
+                raise ConfigError(f"--id: {ident} was told already (reward {p['rewards'][i]!r})")
+            return {"id": ident, "episode": p["episode"], "told": sum(r is not None for r in p["rewards"]),
+                    "rollouts": len(p["X"]), "stepped": False, "already": True}
+        p["asked"][i] = True
+        p["rewards"][i], p["speeds"][i], p["powers"][i] = told
+        write_json(d / PENDING, p)  # the observation is recorded: everything after is recoverable
         if any(r is None for r in p["rewards"]):
-            write_json(d / PENDING, p)
-            return {"id": f"{p['episode']}-{i}", "episode": p["episode"], "told": sum(r is not None for r in p["rewards"]),
+            return {"id": ident, "episode": p["episode"], "told": sum(r is not None for r in p["rewards"]),
                     "rollouts": len(p["X"]), "stepped": False}
-        out = _step(d, cfg, opt, p, ck, done)
-    return {"id": f"{p['episode']}-{i}", **out}
+        return {"id": ident, **_step(run)}
 
 
 def _nan(values: list) -> np.ndarray:
     return np.array([math.nan if v is None else float(v) for v in values])
 
 
-def _step(d: Path, cfg: TrainConfig, opt, p: dict, ck: dict | None, done: int) -> dict[str, Any]:
-    """The batch is whole: tell the optimiser, log the episode, checkpoint, close the batch."""
-    X, r = np.asarray(p["X"]), np.asarray(p["rewards"], dtype=float)
-    v, pw = _nan(p["speeds"]), _nan(p["powers"])
-    _, asked, key = checked_state(cfg, p, f"{d}/{PENDING}")
-    state = opt.tell(asked, X, r)
-    m = {"mean_forward_speed_m_s": v, "diverged": np.zeros(len(r), dtype=bool)}
-    best = _update_best(ck["best"] if ck else None, done, r, X, m)
+def _row(run: _Ext, r: np.ndarray, v: np.ndarray, pw: np.ndarray, best: dict) -> dict[str, Any]:
+    p, names = run.pending, run.cfg.space.names
     nanmax = (lambda a: float(np.nanmax(a)) if np.isfinite(a).any() else math.nan)
-    row = {"episode": done + 1, "rollouts": len(r), "reward_mean": r.mean(), "reward_std": r.std(), "reward_min": r.min(),
+    row = {"episode": run.done + 1, "rollouts": len(r), "reward_mean": r.mean(), "reward_std": r.std(), "reward_min": r.min(),
            "reward_max": r.max(), "speed_mean_m_s": float(np.mean(v)), "speed_best_m_s": nanmax(v),
            "power_mean_w": float(np.mean(pw)), "lateral_mean_m_s": math.nan, "diverged": 0, "mean_params_reward": math.nan,
            "mean_params_speed_m_s": math.nan, "mean_params_power_w": math.nan, "best_so_far_reward": best["reward"],
            "best_so_far_speed_m_s": best["speed_m_s"]}
-    row.update({f"mu_{n}": x for n, x in zip(cfg.space.names, p["mu"])})
-    row.update({f"sigma_{n}": x for n, x in zip(cfg.space.names, p["sigma"])})
+    row.update({f"mu_{n}": x for n, x in zip(names, p["mu"])})
+    row.update({f"sigma_{n}": x for n, x in zip(names, p["sigma"])})
+    return row
+
+
+def _step(run: _Ext) -> dict[str, Any]:
+    """The batch is whole: tell the optimiser, log the episode, checkpoint (the commit), close
+    the batch; ``run`` moves on to the next episode."""
+    d, cfg, opt, p, ck, done = run.d, run.cfg, run.opt, run.pending, run.ck, run.done
+    X, r = np.asarray(p["X"]), np.asarray(p["rewards"], dtype=float)
+    v, pw = _nan(p["speeds"]), _nan(p["powers"])
+    _, asked, key = checked_state(cfg, p, run.where)
+    state = opt.tell(asked, X, r)
+    m = {"mean_forward_speed_m_s": v, "diverged": np.zeros(len(r), dtype=bool)}
+    best = _update_best(ck["best"] if ck else None, done, r, X, m)
     metrics = MetricsLog(d / "metrics.csv", _columns(cfg.space.names))
     metrics.start(keep_rows=done)
-    metrics.append(row)
+    metrics.append(_row(run, r, v, pw, best))
     rollouts = (ck["rollouts_done"] if ck else 0) + len(r)
-    write_json(d / "checkpoint.json", {"episodes_done": done + 1, "rollouts_done": rollouts, **identity_fields(cfg),
-                                       "state": opt.state_to_dict(state), "key": key_to_dict(key), "best": best})
+    last = {"episode": done + 1, **{k: p[k] for k in ("rewards", "speeds", "powers")}}
+    run.ck = {"episodes_done": done + 1, "rollouts_done": rollouts, **identity_fields(cfg), "state": opt.state_to_dict(state),
+              "key": key_to_dict(key), "best": best, "last_batch": last}
+    write_json(d / "checkpoint.json", run.ck)
     (d / PENDING).unlink()
+    run.state, run.key, run.done, run.pending = state, key, done + 1, None
     return {"episode": done + 1, "told": len(r), "rollouts": len(r), "stepped": True, "reward_mean": float(r.mean()),
             "best_reward": best["reward"], "mean": cfg.space.as_dict(opt.mean(state))}

@@ -19,6 +19,7 @@ import fcntl
 import io
 import json
 import os
+import shutil
 import tempfile
 import tomllib
 from pathlib import Path
@@ -32,7 +33,7 @@ from ..outputs import umask
 from ..plain import plain
 from .config import resolve
 
-__all__ = ["FILES", "WHICH", "RunLock", "write_atomic", "write_json", "read_json", "MetricsLog", "check_run_dir", "read_metrics",
+__all__ = ["FILES", "WHICH", "RunLock", "remove_temporaries", "write_atomic", "write_json", "read_json", "MetricsLog", "check_run_dir", "read_metrics",
            "load_run_config", "run_cpg_settings"]
 
 FILES = ("config.toml", "metrics.csv", "checkpoint.json", "best.json", "voltages.csv", "final.json", "meta.json")
@@ -58,15 +59,34 @@ def write_atomic(path: Path, text: str) -> None:
         raise
 
 
+def remove_temporaries(run_dir: Path, names: tuple[str, ...], folders: tuple[str, ...] = ("asks",)) -> None:
+    """Remove what a killed writer left half-made: the temporary siblings of ``names``
+    (:func:`write_atomic`'s) and the hidden temporary directories inside ``folders`` (those of
+    :func:`mubot.outputs.atomic_dir`). Call it holding the run's lock."""
+    d = Path(run_dir)
+    for name in names:
+        for tmp in d.glob(f".{name}.*"):
+            tmp.unlink(missing_ok=True)
+    for folder in folders:
+        for tmp in (d / folder).glob(".*"):
+            if tmp.is_dir():
+                shutil.rmtree(tmp, ignore_errors=True)
+            else:
+                tmp.unlink(missing_ok=True)
+
+
 class RunLock:
     """An exclusive lock on a run directory (``.lock`` inside it, ``fcntl.flock``), held while a
     process writes the run: a second writer is refused in one line, not interleaved."""
 
-    def __init__(self, run_dir: Path):
+    def __init__(self, run_dir: Path, create: bool = True):
         self.path = Path(run_dir) / ".lock"
+        self.create = create
         self._fh = None
 
     def __enter__(self) -> "RunLock":
+        if not self.create and not self.path.parent.is_dir():  # nothing made where no run is
+            raise RunDirError(f"run directory {str(self.path.parent)!r} not found")
         self.path.parent.mkdir(parents=True, exist_ok=True)
         fh = open(self.path, "a+", encoding="utf-8")
         try:

@@ -23,7 +23,7 @@ from ..optim import key_from_dict
 from .config import TrainConfig
 from .rundir import check_run_dir, load_run_config, read_json, read_metrics
 
-__all__ = ["RunFiles", "open_run", "is_finished", "checked_checkpoint", "checked_state"]
+__all__ = ["RunFiles", "open_run", "is_finished", "checked_checkpoint", "checked_pending", "checked_state"]
 
 #: the metrics.csv columns the figures read
 METRIC_COLUMNS = ("episode", "reward_mean", "reward_std", "speed_mean_m_s", "speed_best_m_s")
@@ -76,6 +76,30 @@ def checked_checkpoint(data: Any, where: str, d: int) -> dict:
     last = _key(best, "last_episode", f"{where}: best", dict, "an object")
     _parameter_list(_key(last, "parameters", f"{where}: best.last_episode", list, "a list"), f"{where}: best.last_episode.parameters", d)
     _key(last, "episode", f"{where}: best.last_episode", int, "a whole number")
+    return data
+
+
+def checked_pending(data: Any, where: str, d: int) -> dict:
+    """pending.json's content (an external run's open batch), its keys and types checked."""
+    _expect(data, where, dict, "a JSON object")
+    if _key(data, "episode", where, int, "a whole number") < 1:
+        raise RunDirError(f"{where}: episode must be >= 1, got {data['episode']}")
+    X = _key(data, "X", where, list, "a list of parameter sets")
+    if not X:
+        raise RunDirError(f"{where}: X: no parameter sets")
+    for j, x in enumerate(X):
+        _parameter_list(x, f"{where}: X[{j}]", d)
+    for k in ("asked", "rewards", "speeds", "powers"):
+        values = _key(data, k, where, list, f"a list of {len(X)} values")
+        if len(values) != len(X):
+            raise RunDirError(f"{where}: {k}: expected {len(X)} values, got {len(values)}")
+        kind = bool if k == "asked" else (int, float, type(None))
+        for v in values:
+            if (k == "asked") != isinstance(v, bool) or not isinstance(v, kind):
+                raise RunDirError(f"{where}: {k}: expected {'true or false' if k == 'asked' else 'numbers or null'}, got {v!r}")
+    for k in ("mu", "sigma"):
+        _parameter_list(_key(data, k, where, list, "a list"), f"{where}: {k}", d)
+    _key(data, "state", where, dict, "the optimizer's state (an object)")
     return data
 
 

@@ -1,7 +1,9 @@
 """Sample efficiency for the physical robot's budget: Bayesian optimisation against CMA-ES, PGPE
 and random search on the thesis's two trials and on trial 1 with the travelling-wave CPG, 200
 rollouts a run, 5 seeds, with and without
-measurement noise (5 % and 10 % of the best known reward, Gaussian, on every rollout).
+measurement noise (5 % and 10 % of the best known reward, Gaussian, on every rollout); on the
+wave CPG's trial also the libraries' samplers over BO's box with BO's answer (Optuna's GPSampler
+and TPESampler, BoTorch's qLogNEI: library_samplers.py; GP and BoTorch need ``mubot[bo-libraries]``).
 
 Per trial, optimiser and noise level: the median rollouts before the optimiser's answer (its
 ``mean``: the incumbent for BO, the distribution mean for CMA-ES and PGPE, the best measured
@@ -43,6 +45,9 @@ TRIALS = {"trial 1": "thesis-trial1", "trial 1, wave CPG": "wave-trial1", "trial
 #: but BO, which takes 5 (a smaller batch is more sample-efficient; 5 still fill a simulated batch)
 METHODS = {
     "BO": ("-bo", []),
+    "Optuna GP": ("-bo", []),  # library samplers over the BO preset's box, the answer as BO's (library_samplers.py)
+    "Optuna TPE": ("-bo", []),
+    "BoTorch": ("-bo", []),
     "CMA-ES": ("-cmaes", []),
     "PGPE": ("-in-loop", []),  # the thesis's settings with every row's in-loop CPG
     "random": ("-in-loop", ["optimizer.name=random"]),
@@ -51,16 +56,19 @@ METHODS = {
 PRESETS = {("wave-trial1", "CMA-ES"): ("wave-trial1", []), ("wave-trial1", "PGPE"): ("wave-trial1", ["optimizer.name=pgpe"]),
            ("wave-trial1", "random"): ("wave-trial1", ["optimizer.name=random"])}
 MARKS = (0.8, 0.9)
+#: method → the library sampler it runs (library_samplers.SAMPLERS)
+LIBRARIES = {"Optuna GP": "optuna-gp", "Optuna TPE": "optuna-tpe", "BoTorch": "botorch-qlognei"}
+LIBRARY_TRIAL = "trial 1, wave CPG"
 
 
 def _job(args: tuple) -> dict:
     method, trial, noise, seed, budget, fresh = args
     suffix, sets = METHODS[method]
     preset, sets = PRESETS.get((TRIALS[trial], method), (TRIALS[trial] + suffix, sets))
-    path = OUT / f"{method}_{preset}_{cache_tag(noise)}_s{seed}_b{budget}.json"
+    path = OUT / f"{method.replace(' ', '-')}_{preset}_{cache_tag(noise)}_s{seed}_b{budget}.json"
     if path.is_file() and not fresh:
         return json.loads(path.read_text())
-    curve = run_curve(preset, ["sim.threads=1", *sets], seed, budget, noise, BEST_KNOWN[TRIALS[trial]])
+    curve = run_curve(preset, ["sim.threads=1", *sets], seed, budget, noise, BEST_KNOWN[TRIALS[trial]], LIBRARIES.get(method))
     row = {"method": method, "trial": trial, "noise": noise, "seed": seed, "budget": budget,
            **{k: v.tolist() for k, v in curve.items()}}
     OUT.mkdir(parents=True, exist_ok=True)
@@ -68,16 +76,19 @@ def _job(args: tuple) -> dict:
     return row
 
 
-def jobs(quick: bool, fresh: bool = False, trials=None, noises=None, methods=None) -> list[tuple]:
-    seeds = SEEDS[:2] if quick else SEEDS
-    budget = 60 if quick else BUDGET
+def jobs(quick: bool, fresh: bool = False, trials=None, noises=None, methods=None, n_seeds=None, budget=None) -> list[tuple]:
+    seeds = tuple(range(n_seeds)) if n_seeds else (SEEDS[:2] if quick else SEEDS)
+    budget = budget or (60 if quick else BUDGET)
     noises = noises if noises is not None else (NOISES[::2] if quick else NOISES)
-    # BO first: the long runs start while the pool is fresh
-    return [(m, t, n, s, budget, fresh) for m in methods or METHODS for t in trials or TRIALS for n in noises for s in seeds]
+    # BO first: the long runs start while the pool is fresh; by default the library samplers run on
+    # the wave CPG's trial (the robot-learning preset's), where the done-when of issue 28 is measured
+    out = [(m, t, n, s, budget, fresh) for m in methods or METHODS for t in trials or TRIALS for n in noises for s in seeds]
+    return [j for j in out if methods or j[0] not in LIBRARIES or j[1] == LIBRARY_TRIAL]
 
 
-def run(quick: bool = False, n_jobs: int = 1, fresh: bool = False, trials=None, noises=None, methods=None) -> list[dict]:
-    todo = jobs(quick, fresh, trials, noises, methods)
+def run(quick: bool = False, n_jobs: int = 1, fresh: bool = False, trials=None, noises=None, methods=None, n_seeds=None,
+        budget=None) -> list[dict]:
+    todo = jobs(quick, fresh, trials, noises, methods, n_seeds, budget)
     if n_jobs > 1:
         with Pool(n_jobs) as pool:
             return pool.map(_job, todo, chunksize=1)
@@ -89,7 +100,7 @@ def table(rows: list[dict]) -> str:
     for r in rows:
         groups.setdefault((r["trial"], r["method"], r["noise"]), []).append(r)
     budget = max(r["budget"] for r in rows)
-    head = (f"{'trial':<17} {'method':<7} {'noise':>5} {'answer to 50%':>14} {'answer to 80%':>14} {'answer to 90%':>14} "
+    head = (f"{'trial':<17} {'method':<10} {'noise':>5} {'answer to 50%':>14} {'answer to 80%':>14} {'answer to 90%':>14} "
             f"{'best to 80%':>12} {'best to 90%':>12} {f'answer @{min(150, budget)}':>20} {f'answer @{budget}':>20} {f'best @{budget}':>20} {'s/batch':>8}")
     out = [head]
     for (trial, method, noise), runs in groups.items():
@@ -102,7 +113,7 @@ def table(rows: list[dict]) -> str:
             v = np.array([value_at(c, key, n) for c in curves]) / ref
             return f"{np.median(v):.0%} ({v.min():.0%}–{v.max():.0%})"
 
-        out.append(f"{trial:<17} {method:<7} {noise:>5.0%} " + " ".join(f"{c:>14}" for c in cells[:3]) + " "
+        out.append(f"{trial:<17} {method:<10} {noise:>5.0%} " + " ".join(f"{c:>14}" for c in cells[:3]) + " "
                    + " ".join(f"{c:>12}" for c in cells[3:]) + f" {share('rec', min(150, budget)):>20} {share('rec', budget):>20} "
                    f"{share('best', budget):>20} {np.median([np.mean(r['ask_s']) for r in runs]):>8.2f}")
     out.append(f"(rollouts: median over {len(next(iter(groups.values())))} seeds, a miss counting as never, and how many "
@@ -120,9 +131,12 @@ def main(argv=None) -> int:
     ap.add_argument("--fresh", action="store_true", help="ignore cached runs")
     ap.add_argument("--trial", action="append", choices=list(TRIALS), help="only this trial (repeatable)")
     ap.add_argument("--noise", action="append", type=float, help="only this noise level (repeatable)")
-    ap.add_argument("--method", action="append", choices=list(METHODS), help="only this method (repeatable)")
+    ap.add_argument("--method", action="append", choices=list(METHODS),
+                    help="only this method (repeatable; the library samplers Optuna GP, Optuna TPE and BoTorch run only when named)")
+    ap.add_argument("--seeds", type=int, help="seeds 0..N-1 instead of the suite's")
+    ap.add_argument("--budget", type=int, help="rollouts a run instead of the suite's")
     args = ap.parse_args(argv)
-    print(table(run(args.quick, args.jobs, args.fresh, args.trial, args.noise, args.method)))
+    print(table(run(args.quick, args.jobs, args.fresh, args.trial, args.noise, args.method, args.seeds, args.budget)))
     return 0
 
 

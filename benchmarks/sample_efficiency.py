@@ -13,6 +13,8 @@ import time
 
 import numpy as np
 
+import library_samplers
+
 from mubot.optim import new_key
 from mubot.train.config import apply_overrides, load_train_config, resolve
 from mubot.train.loop import evaluate
@@ -27,16 +29,19 @@ from mubot.train.loop import evaluate
 BEST_KNOWN = {"thesis-trial1": 2.8834, "wave-trial1": 3.707, "thesis-trial2": 24.96}
 
 
-def run_curve(preset: str, sets: list[str], seed: int, budget: int, noise: float = 0.0, ref: float = 1.0) -> dict:
+def run_curve(preset: str, sets: list[str], seed: int, budget: int, noise: float = 0.0, ref: float = 1.0,
+              library: str | None = None) -> dict:
     """Train ``preset`` (with ``--set`` style ``sets``) for ``budget`` rollouts, the rewards the
-    optimiser sees carrying Gaussian noise of standard deviation ``noise`` × ``ref``.
+    optimiser sees carrying Gaussian noise of standard deviation ``noise`` × ``ref``; ``library``
+    (one of :data:`library_samplers.SAMPLERS`): that library's sampler over the box of the
+    preset's BO instead of the preset's optimiser.
 
     Whole batches run until the budget is spent (the last may pass it; marks reached past the
     budget count as missed). Returns per batch: ``rollouts`` (cumulative), ``rec`` (true reward of ``opt.mean``, the
     optimiser's answer), ``best`` (true reward of the rollout of highest measured reward so
     far), and ``ask_s`` (seconds in ask + tell)."""
     cfg = resolve(apply_overrides(load_train_config(preset), [*sets, f"seed={seed}"]))
-    opt = cfg.make_optimizer()
+    opt = cfg.make_optimizer() if library is None else library_samplers.make(library, cfg.make_optimizer(), seed)
     key = new_key(seed)
     state = opt.init(key)
     noise_rng = np.random.default_rng([seed, int(round(noise * 1000)), 7])

@@ -9,7 +9,8 @@ actors against this process), tune (30 Optuna trials on trial 1 against the thes
 turning (steering asymmetry against turn rate and radius; the heading controller's step response),
 perf (the performance table of docs/results.md: trial 1 warm and cold, against MuJoCo, B = 1,000, animate),
 sample-efficiency (BO against CMA-ES, PGPE and random at a physical robot's budget, with noise),
-warm-start (rollouts a simulated optimum saves on a mis-modelled stand-in robot). No NAME: the suites of minutes; ``all``: every one.
+warm-start (rollouts a simulated optimum saves on a mis-modelled stand-in robot), tracking
+(mubot track on synthetic tank videos against the simulator's own trajectory). No NAME: the suites of minutes; ``all``: every one.
 Timings are wall-clock on this machine; compare ratios within one run.
 """
 
@@ -39,6 +40,7 @@ SUITES = {
     "perf": "bench_perf",
     "sample-efficiency": "bench_sample_efficiency",
     "warm-start": "bench_warm_start",
+    "tracking": "bench_tracking",
 }
 #: what a plain ``run.py`` runs: the suites of minutes (gaits and optimizers train for hours)
 DEFAULT = ("sim", "convergence", "phase", "train", "env", "modelling", "turning")

@@ -13,6 +13,7 @@ import cv2
 import numpy as np
 import pytest
 
+from mubot.calibrate.measurements import read_measurements
 from mubot.cli.main import main
 from mubot.cpg import cpg_rollout, load_cpg
 from mubot.robot import load_robot
@@ -129,6 +130,19 @@ def test_marker_less_without_an_empty_tank_uses_the_median_of_frames(tmp_path):
     tr = track_video(open_video(tmp_path / "fast.mp4"), read_calibration(sidecar(tmp_path / "fast.mp4")))
     got, truth = summary(tr, (-3.0, 0.0)), _truth(rec, (3.0, 6.0))
     assert got["mean_forward_speed_m_s"] == pytest.approx(truth["mean_forward_speed_m_s"], rel=0.02)
+
+
+def test_measurements_rows_are_what_mubot_calibrate_reads(video, tmp_path, capsys, monkeypatch):
+    path, rec = video
+    monkeypatch.chdir(tmp_path)
+    for _ in range(2):
+        assert main(["track", str(path), "--window", "-2,0", "--measurements", "data/m.csv", "--gait", "cpg wave", "--quiet"]) == 0
+    capsys.readouterr()
+    rows = read_measurements(tmp_path / "data" / "m.csv")
+    truth = _truth(rec, (1.0, DURATION))
+    assert len(rows) == 2 and rows[0].kind == "cpg" and rows[0].args == ("wave",)
+    assert rows[0].duration == pytest.approx(DURATION) and rows[0].window == pytest.approx((1.0, DURATION))
+    assert rows[1].values["speed_m_s"] == pytest.approx(truth["mean_forward_speed_m_s"], rel=0.02)
 
 
 # --- bad input: one line, exit 2, nothing written, nothing told

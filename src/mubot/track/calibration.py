@@ -85,6 +85,7 @@ class Calibration:
     def write(self, path: str | Path) -> Path:
         """Write the TOML whole (a temporary sibling renamed over ``path``)."""
         p = Path(path)
+        p.parent.mkdir(parents=True, exist_ok=True)
         tmp = p.with_name(f".{p.name}.partial")
         tmp.write_text(self.to_toml(), encoding="utf-8")
         os.replace(tmp, p)

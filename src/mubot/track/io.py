@@ -34,6 +34,7 @@ def write_track_csv(path: str | Path, track: Track, midline: bool = False) -> Pa
         for k in range(mid.shape[1]):
             cols[f"midline_{k + 1}_x_m"], cols[f"midline_{k + 1}_y_m"] = mid[:, k, 0], mid[:, k, 1]
     p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
     tmp = p.with_name(f".{p.name}.partial")
     np.savetxt(tmp, np.column_stack(list(cols.values())), delimiter=",", header=",".join(cols), comments="", fmt="%.9g")
     os.replace(tmp, p)
@@ -68,6 +69,7 @@ def append_measurement(path: str | Path, command: str, summary: dict) -> Path:
     rows.append({"command": command, "duration_s": f"{summary['duration_s']:.6g}", "window_s": f"{w[0]:.6g} {w[1]:.6g}",
                  "speed_m_s": f"{summary['mean_forward_speed_m_s']:.6g}",
                  "lateral_speed_m_s": f"{summary['mean_lateral_speed_m_s']:.6g}"})
+    p.parent.mkdir(parents=True, exist_ok=True)
     tmp = p.with_name(f".{p.name}.partial.csv")
     try:
         with tmp.open("w", newline="", encoding="utf-8") as fh:

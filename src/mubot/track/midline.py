@@ -37,30 +37,40 @@ class BodyPose:
                         float(np.angle(-np.exp(1j * self.heading))), self.length, -self.axis)
 
 
-def _weighted_quantile(x: np.ndarray, w: np.ndarray, q: float) -> float:
-    order = np.argsort(x)
-    c = np.cumsum(w[order])
-    return float(x[order][np.searchsorted(c, q * c[-1])])
+class _Sorted:
+    """Points ordered by a projection s, with their cumulative weight: weighted quantiles and the
+    centroids of slices between two of them, from one sort."""
+
+    def __init__(self, p: np.ndarray, s: np.ndarray, w: np.ndarray):
+        self.order = np.argsort(s)
+        self.s, self.p, self.w = s[self.order], p[self.order], w[self.order]
+        self.c = np.cumsum(self.w)
+
+    def rank(self, q: float) -> int:
+        return int(min(np.searchsorted(self.c, q * self.c[-1]), len(self.c) - 1))
+
+    def quantile(self, q: float) -> float:
+        return float(self.s[self.rank(q)])
+
+    def centroid(self, q0: float, q1: float) -> np.ndarray:
+        """The weighted centroid of the points between the weighted quantiles q0 and q1."""
+        i, j = self.rank(q0), self.rank(q1) + 1
+        return (self.p[i:j] * self.w[i:j, None]).sum(axis=0) / self.w[i:j].sum()
 
 
-def _end(p: np.ndarray, s: np.ndarray, w: np.ndarray, front: bool, length: float) -> np.ndarray:
+def _end(p: np.ndarray, w: np.ndarray, along: _Sorted, front: bool, length: float) -> np.ndarray:
     """The tip at one end: the centroid of the END_SHARE of the weight beyond a cut across the end
     segment's own direction (from the end's slice towards a slice 13 % in), moved half that share
     of the length out along it (a body of even width)."""
-    sign = 1.0 if front else -1.0
-    ss = sign * s
-    c0 = _slice(p, ss, w, 1.0 - END_SHARE, 1.0)
-    d = c0 - _slice(p, ss, w, 0.84, 0.90)
-    d = d / (np.linalg.norm(d) or 1.0)
-    c = _slice(p, (p - c0) @ d, w, 1.0 - END_SHARE, 1.0)
-    return c + 0.5 * END_SHARE * length * d
-
-
-def _slice(p: np.ndarray, s: np.ndarray, w: np.ndarray, q0: float, q1: float) -> np.ndarray:
-    """The weighted centroid of the points whose s lies between the weighted quantiles q0, q1."""
-    a, b = _weighted_quantile(s, w, q0), _weighted_quantile(s, w, q1)
-    sel = (s >= a) & (s <= b)
-    return (p[sel] * w[sel, None]).sum(axis=0) / w[sel].sum()
+    q = (lambda a, b: (a, b)) if front else (lambda a, b: (1.0 - b, 1.0 - a))
+    c = along.centroid(*q(1.0 - END_SHARE, 1.0))
+    d = c - along.centroid(*q(0.84, 0.90))
+    for _ in range(2):  # cut across the end segment's own direction, then refine that direction
+        d = d / (np.linalg.norm(d) or 1.0)
+        own = _Sorted(p, (p - c) @ d, w)
+        c = own.centroid(1.0 - END_SHARE, 1.0)
+        d = c - own.centroid(1.0 - 0.16 * (1.0 - END_SHARE), 1.0 - 0.10 * (1.0 - END_SHARE))
+    return c + 0.5 * END_SHARE * length * d / (np.linalg.norm(d) or 1.0)
 
 
 def body_pose(xy: np.ndarray, w: np.ndarray, prev_axis: np.ndarray | None) -> BodyPose:
@@ -74,7 +84,8 @@ def body_pose(xy: np.ndarray, w: np.ndarray, prev_axis: np.ndarray | None) -> Bo
         e = -e
     s = r @ e
     n = r @ np.array([-e[1], e[0]])
-    lo, hi = _weighted_quantile(s, w, 0.002), _weighted_quantile(s, w, 0.998)
+    along = _Sorted(xy, s, w)
+    lo, hi = along.quantile(0.002), along.quantile(0.998)
     edges = np.linspace(lo, hi, BINS + 1)
     k = np.clip(np.searchsorted(edges, s) - 1, 0, BINS - 1)
     ws = np.bincount(k, w, BINS)
@@ -82,6 +93,6 @@ def body_pose(xy: np.ndarray, w: np.ndarray, prev_axis: np.ndarray | None) -> Bo
     sm = np.bincount(k, w * s, BINS)[ok] / ws[ok]
     nm = np.bincount(k, w * n, BINS)[ok] / ws[ok]
     mid = m + np.outer(sm, e) + np.outer(nm, [-e[1], e[0]])
-    front, back = _end(xy, s, w, True, hi - lo), _end(xy, s, w, False, hi - lo)
+    front, back = _end(xy, w, along, True, hi - lo), _end(xy, w, along, False, hi - lo)
     heading = float(np.arctan2(*(front - back)[::-1]))
     return BodyPose(front, back, mid[::-1].copy(), m, heading, float(hi - lo), e)

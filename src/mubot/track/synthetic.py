@@ -173,14 +173,51 @@ def _robot(img: np.ndarray, scene: TankScene, pts: np.ndarray, robot) -> None:
         _fill(img, scene, [_disc(a + (b - a) / 3.0, r)], COLOURS[key])
 
 
-def _degrade(img: np.ndarray, gain: np.ndarray, blur: float, noise: float, buf: np.ndarray) -> np.ndarray:
-    out = img.astype(np.float32) * gain
-    if blur > 0:
-        out = cv2.GaussianBlur(out, (0, 0), blur)
-    if noise > 0:
-        cv2.randn(buf, 0.0, noise)
-        out += buf
-    return np.clip(out, 0, 255).astype(np.uint8)
+class _Camera:
+    """The lit, blurred empty tank once; per frame the robot drawn, lit and blurred in its own box
+    only, then sensor noise over the whole frame (what a camera adds to every pixel)."""
+
+    def __init__(self, scene: TankScene, blur: float, noise: float):
+        self.scene, self.blur, self.noise = scene, blur, noise
+        self.bg, self.gain = _background(scene), _light(scene)
+        self.clean = self._lit(self.bg, self.gain)
+        self.pad = int(math.ceil(4.0 * blur)) + 2
+        self.buf = np.zeros_like(self.clean, dtype=np.int16)
+
+    def _lit(self, img: np.ndarray, gain: np.ndarray) -> np.ndarray:
+        out = img.astype(np.float32) * gain
+        if self.blur > 0:
+            out = cv2.GaussianBlur(out, (0, 0), self.blur)
+        return np.clip(np.rint(out), 0, 255).astype(np.uint8)
+
+    def _noisy(self, img: np.ndarray) -> np.ndarray:
+        if self.noise <= 0:
+            return img
+        cv2.randn(self.buf, 0.0, self.noise)
+        return cv2.add(img, self.buf, dtype=cv2.CV_8U)
+
+    def empty(self) -> np.ndarray:
+        """A photo of the empty tank."""
+        return self._noisy(self.clean.copy())
+
+    def frame(self, pts: np.ndarray, robot) -> np.ndarray:
+        h, w = self.clean.shape[:2]
+        uv = self.scene.px(pts)
+        px_per_m = np.linalg.norm(uv[0] - uv[-1]) / max(np.linalg.norm(pts[0] - pts[-1]), 1e-9)
+        r = int(math.ceil(0.5 * robot.max_width() * px_per_m)) + 2  # the body's half width, px
+        m = 2 * self.pad + r
+        u0, v0 = (np.floor(uv.min(axis=0)) - m).astype(int)
+        u1, v1 = (np.ceil(uv.max(axis=0)) + m).astype(int)
+        u0, v0, u1, v1 = max(u0, 0), max(v0, 0), min(u1, w), min(v1, h)
+        box = self.bg[v0:v1, u0:u1].copy()
+        shifted = TankScene(self.scene.size, self.scene.tank, self.scene.board_origin, self.scene.square, self.scene.tilt_deg,
+                            np.array([[1.0, 0, -u0], [0, 1.0, -v0], [0, 0, 1.0]]) @ self.scene.world_to_image)
+        _robot(box, shifted, pts, robot)
+        lit = self._lit(box, self.gain[v0:v1, u0:u1])
+        img = self.clean.copy()
+        p = self.pad  # the box's rim, blurred without its outside, keeps the empty tank's pixels
+        img[v0 + p:v1 - p, u0 + p:u1 - p] = lit[p:lit.shape[0] - p, p:lit.shape[1] - p]
+        return self._noisy(img)
 
 
 def write_tank_video(rec, path: str | Path, fps: float = 30.0, size: tuple[int, int] = (1280, 720), tilt_deg: float = 5.0,
@@ -195,9 +232,8 @@ def write_tank_video(rec, path: str | Path, fps: float = 30.0, size: tuple[int, 
     n = int(np.floor(rec.t[-1] * fps + 1e-9)) + 1
     idx = np.clip(np.searchsorted(rec.t, np.arange(n) / fps - 1e-9), 0, len(rec.t) - 1)
     scene = tank_scene(pts[idx], size, tilt_deg)
-    bg, gain = _background(scene), _light(scene)
     cv2.setRNGSeed(seed)
-    buf = np.zeros((size[1], size[0], 3), np.float32)
+    cam = _Camera(scene, blur, noise)
     tmp = path.with_name(f".{path.stem}.partial{path.suffix}")
     cal_path, bg_path = sidecar(path), background_sidecar(path)
     writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*("mp4v" if path.suffix.lower() == ".mp4" else "MJPG")), fps, size)
@@ -206,9 +242,7 @@ def write_tank_video(rec, path: str | Path, fps: float = 30.0, size: tuple[int, 
     cal = None
     try:
         for f, i in enumerate(idx):
-            img = bg.copy()
-            _robot(img, scene, pts[i], rec.robot)
-            frame = _degrade(img, gain, blur, noise, buf)
+            frame = cam.frame(pts[i], rec.robot)
             if cal is None:
                 cal = _calibrate(frame, scene)
             writer.write(frame)
@@ -216,7 +250,7 @@ def write_tank_video(rec, path: str | Path, fps: float = 30.0, size: tuple[int, 
                 progress(f + 1, n)
         writer.release()
         cal.write(cal_path)
-        if not cv2.imwrite(str(bg_path), _degrade(bg, gain, blur, noise, buf)):
+        if not cv2.imwrite(str(bg_path), cam.empty()):
             raise OSError(0, "OpenCV cannot write the background image", str(bg_path))
         os.replace(tmp, path)
     finally:

@@ -10,7 +10,8 @@ turning (steering asymmetry against turn rate and radius; the heading controller
 perf (the performance table of docs/results.md: trial 1 warm and cold, against MuJoCo, B = 1,000, animate),
 sample-efficiency (BO against CMA-ES, PGPE and random at a physical robot's budget, with noise),
 warm-start (rollouts a simulated optimum saves on a mis-modelled stand-in robot), tracking
-(mubot track on synthetic tank videos against the simulator's own trajectory). No NAME: the suites of minutes; ``all``: every one.
+(mubot track on synthetic tank videos against the simulator's own trajectory),
+references (each task's best known gait in each parameter space, written to benchmarks/references.json). No NAME: the suites of minutes; ``all``: every one.
 Timings are wall-clock on this machine; compare ratios within one run.
 """
 
@@ -41,6 +42,7 @@ SUITES = {
     "sample-efficiency": "bench_sample_efficiency",
     "warm-start": "bench_warm_start",
     "tracking": "bench_tracking",
+    "references": "references",
 }
 #: what a plain ``run.py`` runs: the suites of minutes (gaits and optimizers train for hours)
 DEFAULT = ("sim", "convergence", "phase", "train", "env", "modelling", "turning")

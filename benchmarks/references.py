@@ -1,0 +1,262 @@
+"""The reference table: each task's best known gait on mubot-5 in each parameter space, searched at
+a converged step and written to ``benchmarks/references.json``, which the docs, the benchmarks'
+percentage marks and ``tests/test_references.py`` read. Run: ``python benchmarks/run.py
+references`` (or ``python benchmarks/references.py [--quick] [--only SPACE]``; every stage is
+cached in ``benchmarks/out/references/``, ``--fresh`` reruns; ``--quick`` is a smoke run of a few
+rollouts that writes ``benchmarks/out/references-quick.json``, never the reference file).
+
+Spaces (``["mubot-5"][TASK]["spaces"][SPACE]``; the task's entry is the best of them):
+
+- ``sine``: V_k = A sin(2π f t − (k − 1) lag) commanded, A 1–30 V (clipped by the actuator at
+  15 V), f 0.5–15 Hz, lag 0–π rad. A grid (A 10–30 V by 5, f 2–15 Hz by 1, lag 0.2–3.0 rad by
+  0.2: 1,050 rollouts of 20 s, scored for both tasks), then CMA-ES from each task's best point.
+- ``wave``: the phase-bias Matsuoka chain (cpg ``wave``), preset ``wave-trial1``/``wave-trial2``
+  with a wider box than the preset's: τ1 from 2.5 ms (not 5) and the amplitude up to 30 V (not
+  15), at a 1 ms step (the CPG's stiffest mode, (1 + a)/τ1 ≤ 2,000 1/s, then keeps h λ ≤ 2 as the
+  preset's bounds do at 2 ms). Trial 1: CMA-ES with IPOP restarts from the preset's start; trial
+  2: CMA-ES from trial 1's answer.
+- ``thesis``: the Table 4-1 CPG (cpg ``thesis-table-4-1``), presets ``thesis-trial1-cmaes``
+  (= ``fast``) and ``fast-trial2``, its tonic input u up to 60 (the preset stops at 30, where the
+  earlier best sat). Trial 1: CMA-ES from the best rollout of ``mubot train thesis-trial1-cmaes
+  --set optimizer.restarts=ipop --episodes 670`` (10,050 rollouts, seed 0: reward 2.883 at the
+  code of then); trial 2: CMA-ES from trial 1's answer.
+
+``["mubot-5-stand-in"]["thesis-trial1"]``: the warm-start benchmark's stand-in for the physical
+robot (mubot-5 with mis-modelled fluid coefficients, ``reference_data.STAND_INS``; stored as
+``robot_sets``), the thesis's CPG only, searched as on mubot-5 from the same start.
+
+Every answer (the best rollouts seen and the final mean, best first) is re-simulated at a quarter
+of its step; the first whose speed and reward both move < 1 % is the entry (both speeds stored).
+An answer within 0.5 % of the box's width of a bound lists it in ``on_bound`` with the reason the
+bound is physical (``bound_notes``) or ``"box"`` where it is not."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+import reference_search as rs  # noqa: E402
+from reference_data import STAND_INS  # noqa: E402
+
+HERE = Path(__file__).resolve().parent
+FILE = HERE / "references.json"
+COMMAND = "python benchmarks/run.py references"
+TASKS = tuple(rs.DURATION)
+SPACES = ("sine", "wave", "thesis")
+GRID = {"amplitudes": np.arange(10.0, 30.1, 5.0), "frequencies": np.arange(2.0, 15.1, 1.0),
+        "lags": np.round(np.arange(0.2, 3.01, 0.2), 10)}
+QUICK_GRID = {"amplitudes": [15.0, 22.0], "frequencies": [8.0, 10.0], "lags": [1.0, 1.35]}
+#: the best rollout of the 10,050-rollout IPOP run above (bench_warm_start's simulated optimum)
+THESIS_IPOP_BEST = {"b": 1.1995067966511797, "tau1": 0.006583962832374248, "tau2": 0.12761601639768017,
+                    "a": 1.4048890050250573, "w": 0.0059644775375739855, "u": 29.998771815092642}
+WAVE_BOX = ["sim.dt_s=0.001", "cpg.bounds.tau1=[0.0025, 0.2]", "cpg.bounds.amplitude=[1.0, 30.0]"]
+THESIS_BOX = ["cpg.bounds.u=[0.0, 60.0]"]
+#: (space, task) → preset, extra settings, start (None: the preset's; a dict; a task: its answer
+#: in this space), popsize, generations, sigma0 (share of the box), restarts
+CPG_SEARCH = {
+    ("wave", "thesis-trial1"): ("wave-trial1", WAVE_BOX, None, 15, 67, 0.2, "ipop"),
+    ("wave", "thesis-trial2"): ("wave-trial2", WAVE_BOX, "thesis-trial1", 10, 30, 0.1, "none"),
+    ("thesis", "thesis-trial1"): ("thesis-trial1-cmaes", THESIS_BOX, THESIS_IPOP_BEST, 15, 40, 0.1, "none"),
+    ("thesis", "thesis-trial2"): ("fast-trial2", THESIS_BOX, "thesis-trial1", 10, 40, 0.1, "none"),
+}
+#: the stand-ins' tasks (their spaces: the thesis's CPG, searched as on mubot-5)
+STAND_IN_TASKS = ("thesis-trial1",)
+SINE_REFINE = {"popsize": 10, "generations": 25, "sigma0": 0.1}
+#: why a bound an answer sits on is the body's, not the search box's
+BOUND_NOTES = {
+    "sine": {"amplitude_v=upper": "box: a commanded amplitude of 30 V is a nearly square ±15 V wave"},
+    "wave": {"tau1=lower": "integrator: τ1 < 2.5 ms with a = 4 makes the CPG stiffer than RK4 at 1 ms integrates "
+                           "(h (1 + a)/τ1 > 2)",
+             "a=upper": "integrator: a > 4 at τ1 = 2.5 ms makes the CPG stiffer than RK4 at 1 ms integrates"},
+    "thesis": {"tau1=lower": "integrator: τ1 < 5 ms makes the CPG stiffer than RK4 at the 2 ms step integrates"},
+}
+
+
+def _out(quick: bool) -> Path:
+    return HERE / "out" / ("references-quick" if quick else "references")
+
+
+def _cached(path: Path, fresh: bool, compute):
+    if path.is_file() and not fresh:
+        return json.loads(path.read_text())
+    value = compute()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(value, indent=1))
+    os.replace(tmp, path)
+    return value
+
+
+def _sine_stage(task: str, quick: bool, fresh: bool) -> dict:
+    out, dt = _out(quick), 0.002
+    grid = _cached(out / "sine_grid.json", fresh, lambda: rs.sine_grid(**(QUICK_GRID if quick else GRID), dt=dt))
+    lo, hi = np.array([rs.SINE_BOX[n] for n in rs.SINE_NAMES]).T
+    ref = dict(SINE_REFINE, **({"popsize": 4, "generations": 2} if quick else {}))
+    found = _cached(out / f"sine_{task}.json", fresh,
+                    lambda: rs.cmaes_search(rs.sine_objective(task, dt), grid[task]["x"], lo, hi, **ref))
+    top = [c["x"] for c in found["top"][:3]]
+    checked = _cached(out / f"sine_{task}_verified.json", fresh, lambda: rs.verify_sine(task, np.array(top), dt))
+    search = (f"grid of {grid['n']} sines (A {_span(GRID['amplitudes'])} V, f {_span(GRID['frequencies'])} Hz, lag "
+              f"{_span(GRID['lags'])} rad), then CMA-ES ({ref['generations']} generations of {ref['popsize']}, σ0 "
+              f"{ref['sigma0']} of the box) from the grid's best for this task")
+    return {"candidates": top, "checked": checked, "dt_s": dt, "rollouts": grid["n"] + found["rollouts"], "search": search,
+            "box": {n: list(rs.SINE_BOX[n]) for n in rs.SINE_NAMES}, "names": list(rs.SINE_NAMES), "lower": lo.tolist(),
+            "upper": hi.tolist(), "grid_best": grid[task]}
+
+
+def _span(v) -> str:
+    return f"{min(v):g}–{max(v):g}"
+
+
+def _cpg_sets(space: str, task: str, quick: bool, fresh: bool, robot: str) -> tuple[str, list[str], int, int, float, str]:
+    preset, box, start, popsize, gens, sigma0, restarts = CPG_SEARCH[(space, task)]
+    if isinstance(start, str):
+        start = _cpg_stage(space, start, quick, fresh, robot)["entry_gait"]
+    sets = [*STAND_INS.get(robot, []), *box, *(f"cpg.parameters.{k}={v!r}" for k, v in (start or {}).items())]
+    if quick:
+        popsize, gens = 4, 2
+    return preset, sets, popsize, gens, sigma0, restarts
+
+
+def _cpg_stage(space: str, task: str, quick: bool, fresh: bool, robot: str = rs.ROBOT) -> dict:
+    preset, sets, popsize, gens, sigma0, restarts = _cpg_sets(space, task, quick, fresh, robot)
+    cfg = rs.cpg_config(preset, sets)
+    sp = cfg.space
+    name = f"{space}_{task}" if robot == rs.ROBOT else f"{robot}_{space}_{task}"
+    found = _cached(_out(quick) / f"{name}.json", fresh,
+                    lambda: rs.cmaes_search(rs.cpg_objective(cfg), sp.defaults(), sp.lower(), sp.upper(), popsize, gens,
+                                            sigma0, restarts=restarts))
+    top = [c["x"] for c in found["top"][:3]]
+    checked = _cached(_out(quick) / f"{name}_verified.json", fresh, lambda: rs.verify_cpg(cfg, np.array(top)))
+    pick = _pick(checked)
+    search = (f"CMA-ES{' with IPOP restarts' if restarts == 'ipop' else ''} ({gens} generations of {popsize}, σ0 "
+              f"{sigma0} of the box) on preset {preset} with {' '.join('--set ' + s for s in sets)}")
+    return {"candidates": top, "checked": checked, "dt_s": cfg.sim.dt, "rollouts": found["rollouts"], "search": search,
+            "box": {n: [float(a), float(b)] for n, a, b in zip(sp.names, sp.lower(), sp.upper())}, "names": sp.names,
+            "lower": sp.lower().tolist(), "upper": sp.upper().tolist(), "preset": preset, "cpg": cfg.cpg.data.get("name"),
+            "entry_gait": sp.as_dict(np.array(top[pick if pick is not None else 0]))}
+
+
+def _pick(checked: list[dict], tol: float = 0.01) -> int | None:
+    """The first candidate whose speed and reward both move < ``tol`` at a quarter of the step."""
+    for i, c in enumerate(checked):
+        if _change(c) < tol:
+            return i
+    return None
+
+
+def _change(c: dict) -> float:
+    return max(abs(c["speed_m_s_dt4"] - c["speed_m_s"]) / abs(c["speed_m_s_dt4"]),
+               abs(c["reward_dt4"] - c["reward"]) / abs(c["reward_dt4"]))
+
+
+def _gait(space: str, stage: dict, x: list[float]) -> dict:
+    if space == "sine":
+        a, f, lag = x
+        return {"amplitude_v": a, "frequency_hz": f, "lag_rad": lag, "clipped": bool(a > 15.0), "v_max_v": 15.0}
+    return {"cpg": stage["cpg"], "preset": stage["preset"], "dt_s": stage["dt_s"], **stage["entry_gait"]}
+
+
+def _entry(space: str, task: str, stage: dict) -> dict:
+    i = _pick(stage["checked"])
+    if i is None:
+        raise RuntimeError(f"{space}/{task}: no candidate converged within 1 % at dt/4: {stage['checked']}")
+    c, x = stage["checked"][i], stage["candidates"][i]
+    if space != "sine":
+        x = [stage["entry_gait"][n] for n in stage["names"]]
+    edges = rs.on_bounds(x, stage["lower"], stage["upper"], stage["names"])
+    notes = BOUND_NOTES.get(space, {})
+    return {"speed_m_s": c["speed_m_s"], "reward": c["reward"], "speed_m_s_dt4": c["speed_m_s_dt4"],
+            "reward_dt4": c["reward_dt4"], "dt_s": stage["dt_s"], "relative_change_dt4": _change(c), "space": space,
+            "gait": _gait(space, stage, x), "command": COMMAND, "search": stage["search"], "rollouts": stage["rollouts"],
+            "box": stage["box"], "on_bound": {e: notes.get(e, "box") for e in edges},
+            "speed_window_s": list(rs.REWARD_PRESETS[task].window(rs.DURATION[task]) or (0.0, rs.DURATION[task]))}
+
+
+def stage(space: str, task: str, quick: bool = False, fresh: bool = False, robot: str = rs.ROBOT) -> dict:
+    return _sine_stage(task, quick, fresh) if space == "sine" else _cpg_stage(space, task, quick, fresh, robot)
+
+
+def _robot(robot: str, tasks, spaces, quick: bool, fresh: bool) -> dict:
+    out: dict[str, dict] = {}
+    for task in tasks:
+        entries = {s: _entry(s, task, stage(s, task, quick, fresh, robot)) for s in spaces}
+        best = max(entries, key=lambda s: entries[s]["reward"])
+        out[task] = {**entries[best], "spaces": entries}
+        if robot in STAND_INS:
+            out[task]["robot_sets"] = STAND_INS[robot]
+    return out
+
+
+def run(quick: bool = False, fresh: bool = False, only: tuple[str, ...] = SPACES) -> list[dict]:
+    """Run (or read from the cache) every search; write the reference file (``--quick``: beside
+    the cache) when every space ran; the rows of :func:`table`."""
+    robots = {rs.ROBOT: _robot(rs.ROBOT, TASKS, only, quick, fresh)}
+    if "thesis" in only:
+        robots.update({r: _robot(r, STAND_IN_TASKS, ("thesis",), quick, fresh) for r in STAND_INS})
+    if set(only) == set(SPACES):
+        path = HERE / "out" / "references-quick.json" if quick else FILE
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(robots, indent=2, ensure_ascii=False) + "\n", encoding="utf-8")
+    return [{"robot": r, "task": t, "space": s, **e} for r, tasks in robots.items() for t, v in tasks.items()
+            for s, e in v["spaces"].items()]
+
+
+def table(rows: list[dict]) -> str:
+    out = [f"{'robot':<16} {'task':<14} {'space':<7} {'speed m/s':>9} {'at dt/4':>9} {'change':>8} {'reward':>9} {'dt ms':>5} "
+           f"{'rollouts':>8}  gait; on a bound"]
+    for r in rows:
+        g = r["gait"]
+        gait = (f"{g['amplitude_v']:.2f} V, {g['frequency_hz']:.3f} Hz, lag {g['lag_rad']:.3f} rad" if r["space"] == "sine"
+                else ", ".join(f"{k} {v:.4g}" for k, v in g.items() if isinstance(v, float) and k != "dt_s"))
+        out.append(f"{r['robot']:<16} {r['task']:<14} {r['space']:<7} {r['speed_m_s']:>9.4f} {r['speed_m_s_dt4']:>9.4f} "
+                   f"{100 * r['relative_change_dt4']:>7.3f}% {r['reward']:>9.4f} {1000 * r['dt_s']:>5g} {r['rollouts']:>8}  "
+                   f"{gait}; {', '.join(f'{k} ({v})' for k, v in r['on_bound'].items()) or '-'}")
+    out.append(f"(written to {FILE.relative_to(HERE.parent)} by {COMMAND}, to benchmarks/out/ with --quick; change: the larger relative move of speed or "
+               f"reward at a quarter of the step)")
+    return "\n".join(out)
+
+
+def markdown(refs: dict) -> str:
+    """The docs' table of the file's references, each figure with the marker
+    tests/test_references.py checks against the file (``--markdown``)."""
+    out = ["| robot, task | parameter space | speed m/s (at dt/4) | reward | gait |", "| --- | --- | --- | --- | --- |"]
+    for robot, tasks in refs.items():
+        for task, e in tasks.items():
+            for space, s in e["spaces"].items():
+                where = f"{robot} {task}/{space}"
+                g = s["gait"]
+                gait = (f"{g['amplitude_v']:.2f} V commanded{' (clipped at 15 V)' if g['clipped'] else ''}, "
+                        f"{g['frequency_hz']:.3f} Hz, lag {g['lag_rad']:.3f} rad" if space == "sine" else
+                        ", ".join(f"{k} {v:.4g}" for k, v in g.items() if isinstance(v, float) and k != "dt_s")
+                        + f" (dt {1000 * g['dt_s']:g} ms)")
+                best = "**" if s["space"] == e["space"] else ""
+                out.append(f"| {robot}, {task} | {best}{space}{best} | {s['speed_m_s']:.4f}<!-- ref {where} speed_m_s --> "
+                           f"({s['speed_m_s_dt4']:.4f}<!-- ref {where} speed_m_s_dt4 -->) | "
+                           f"{s['reward']:.4f}<!-- ref {where} reward --> | {gait} |")
+    return "\n".join(out)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="a smoke run of a few rollouts (never the reference file)")
+    ap.add_argument("--fresh", action="store_true", help="ignore the cached stages")
+    ap.add_argument("--only", action="append", choices=SPACES, help="only this space (repeatable; writes no file)")
+    ap.add_argument("--markdown", action="store_true", help="print the docs' table of benchmarks/references.json")
+    args = ap.parse_args(argv)
+    if args.markdown:
+        print(markdown(json.loads(FILE.read_text(encoding="utf-8"))))
+        return 0
+    print(table(run(args.quick, args.fresh, tuple(args.only or SPACES))))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -13,6 +13,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from mubot.optim import new_key
 from mubot.optim.cmaes import CMAES, CMAESConfig
 from mubot.rewards import REWARD_PRESETS, absolute_window
 from mubot.sim import SimConfig, simulate, sine
@@ -74,13 +75,14 @@ def cmaes_search(objective, x0, lower, upper, popsize: int, generations: int, si
     among them) and the final mean's reward."""
     opt = CMAES(CMAESConfig(popsize=popsize, sigma0=sigma0, restarts=restarts), np.asarray(x0, float), np.ones(len(x0)),
                 np.asarray(lower, float), np.asarray(upper, float))
-    state = opt.init(seed)
+    key = new_key(seed)
+    state = opt.init(key)
     start = np.asarray(x0, float)[None]
     seen_x, seen_r, n = [start], [np.asarray(objective(start), dtype=float)], 1
     for _ in range(generations):
-        state, X = opt.ask(state)
+        X, state = opt.ask(state, key)
         r = np.asarray(objective(X), dtype=float)
-        state, _ = opt.tell(state, r)
+        state = opt.tell(state, X, r)
         seen_x.append(X)
         seen_r.append(r)
         n += X.shape[0]

@@ -191,7 +191,7 @@ def test_learned_cpg_files_of_a_wave_run_swim_the_learned_gait(tmp_path, capsys)
     u) are written beside the learned ones, so simulating the file gives final.json's speed."""
     d = tmp_path / "w"
     assert main(["train", "wave-trial1", "--episodes", "2", "--set", "optimizer.rollouts=3", "--set", "sim.duration_s=4.0",
-                 "--out", str(d), "--quiet", "--json"]) == 0
+                 "--set", "evaluation.starts=1", "--out", str(d), "--quiet", "--json"]) == 0
     summary = json.loads(capsys.readouterr().out)
     # the answer verified at the end: final.json's block, the summary's flags, the report's lines
     block = json.loads((d / "final.json").read_text())["verification"]
@@ -213,6 +213,7 @@ def test_learned_cpg_files_of_a_wave_run_swim_the_learned_gait(tmp_path, capsys)
 
     cfg = resolve(tomllib.loads((d / "config.toml").read_text()))
     best = json.loads((d / "best.json").read_text())
-    ctrl, _ = cpg_controller_from_spec(d / "cpg_best.toml", 4)
+    assert cfg.evaluation.ramp_s == 0.5  # the preset's soft start: simulate takes it from config.toml beside the file
+    ctrl, _ = cpg_controller_from_spec(d / "cpg_best.toml", 4, ramp_s=0.5)
     rec = simulate(load_robot(d / "robot.toml"), ctrl, cfg.sim, fluid=cfg.fluid, record="minimal")
     assert cfg.reward(rec)[0] == best["reward"] == best["evaluation"]["reward"]

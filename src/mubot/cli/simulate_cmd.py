@@ -42,7 +42,8 @@ def register(p: argparse.ArgumentParser) -> None:
                         "--control-rate, 20 Hz by default, as the thesis did); default in-loop, or the mode of the run "
                         "whose config.toml lies beside the CPG file")
     p.add_argument("--ramp", type=float, metavar="S",
-                   help="with --cpg: the soft start, the CPG output ramped in smoothly over S seconds (default 0)")
+                   help="with --cpg: the soft start, the CPG output ramped in smoothly over S seconds (default 0, or "
+                        "the [evaluation] ramp_s of the run whose config.toml lies beside the CPG file)")
     p.add_argument("--heading", type=float, metavar="DEG",
                    help="with --cpg: steer onto this heading (deg, > 0 to the left) with the PD heading controller")
     p.add_argument("--heading-gains", metavar="KP,KD", help="the heading controller's gains (steer per rad, per rad/s; default 1,0.5)")
@@ -77,29 +78,32 @@ def _controller(args: argparse.Namespace, robot):
     if args.cpg:
         from ..cpg import cpg_controller_from_spec
 
-        mode, rate = cpg_mode(args)
+        mode, rate, ramp = cpg_mode(args)
         ctrl, spec = cpg_controller_from_spec(args.cpg, robot.n_joints, mode=mode, duration=args.duration,
                                               control_rate=rate, dt=args.dt if args.dt is not None else DEFAULT_DT,
-                                              ramp_s=0.0 if args.ramp is None else check_number(args.ramp, "--ramp", minimum=0.0))
-        source = {"cpg": str(args.cpg), "mode": mode, **({"control_rate_hz": rate} if mode == "precomputed" else {})}
+                                              ramp_s=ramp)
+        source = {"cpg": str(args.cpg), "mode": mode, **({"control_rate_hz": rate} if mode == "precomputed" else {}),
+                  **({"ramp_s": ramp} if ramp > 0 else {})}
         return ctrl, source, ("cpg", spec, None)
     a, f, lag = parse_floats("10,3,0.8" if args.sine is None else args.sine, "--sine", 3)
     return sine(a, f, lag), {"sine": {"amplitude_v": a, "frequency_hz": f, "phase_lag_rad": lag}}, None
 
 
-def cpg_mode(args: argparse.Namespace) -> tuple[str, float]:
-    """(mode, hold rate in Hz) of a --cpg rollout: --mode and --control-rate, else those of the
-    training run whose config.toml lies beside the CPG file, else in-loop at 20 Hz."""
+def cpg_mode(args: argparse.Namespace) -> tuple[str, float, float]:
+    """(mode, hold rate in Hz, soft start in s) of a --cpg rollout: --mode, --control-rate and
+    --ramp, else those of the training run whose config.toml lies beside the CPG file, else
+    in-loop at 20 Hz, switched on at once."""
     from ..train.rundir import run_cpg_settings
 
     run = run_cpg_settings(args.cpg) or {}
     mode = args.mode or run.get("mode", "in-loop")
     rate = args.control_rate if args.control_rate is not None else run.get("control_rate_hz", 20.0)
+    ramp = run.get("ramp_s", 0.0) if args.ramp is None else check_number(args.ramp, "--ramp", minimum=0.0)
     if mode == "in-loop" and args.control_rate is not None:
         raise ConfigError("--control-rate: with --cpg, only for --mode precomputed (the in-loop CPG has no hold rate)")
     if mode == "precomputed" and args.heading is not None:
         raise ConfigError("--heading: needs --mode in-loop (the heading controller steers the running CPG)")
-    return mode, rate
+    return mode, rate, ramp
 
 
 def _checks(args: argparse.Namespace, cfg) -> tuple[tuple[float, float], Path | None]:
@@ -169,8 +173,8 @@ def _write_out(d: Path, args: argparse.Namespace, rec, cfg, window, source: dict
         cmd += ["--cpg", "cpg.toml", "--mode", source["mode"]]
         if source["mode"] == "precomputed":
             cmd += ["--control-rate", repr(source["control_rate_hz"])]
-        if args.ramp is not None:
-            cmd += ["--ramp", repr(args.ramp)]
+        if "ramp_s" in source:
+            cmd += ["--ramp", repr(source["ramp_s"])]
         if args.heading is not None:
             cmd += ["--heading", repr(args.heading)] + (["--heading-gains", args.heading_gains] if args.heading_gains else [])
     else:

@@ -304,11 +304,11 @@ def _voltage_notes(cfg: TrainConfig) -> list[str]:
                      f"{d}` reproduces best.json's rollout")
         return notes
     fb = " with joint-angle feedback" if np.any(np.asarray(cfg.cpg.network.feedback_gain) != 0) else ""
-    ramp = f" --ramp {cfg.evaluation.ramp_s!r}" if cfg.evaluation.ramp_s > 0 else ""
-    starts = (f" (from rest: best.json's reward is the {cfg.evaluation.aggregate} over {cfg.evaluation.starts} starts)"
-              if cfg.evaluation.starts > 1 else "")
+    ramp = f" (with the run's {cfg.evaluation.ramp_s:g} s soft start)" if cfg.evaluation.ramp_s > 0 else ""
+    starts = (f"; best.json's reward is the {cfg.evaluation.aggregate} over that start and {cfg.evaluation.starts - 1} "
+              f"perturbed ones ([evaluation] starts)" if cfg.evaluation.starts > 1 else "")
     notes.append(f"the CPG ran inside the time loop{fb}, continuously: replaying these samples held between rows does NOT "
-                 f"reproduce best.json's speed; `mubot simulate --cpg cpg_best.toml {d}{ramp}` does{starts}")
+                 f"reproduce best.json's speed; `mubot simulate --cpg cpg_best.toml {d}` does{ramp}, from rest{starts}")
     return notes
 
 

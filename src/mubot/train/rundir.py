@@ -229,9 +229,10 @@ def load_run_config(run_dir: str | Path):
 
 
 def run_cpg_settings(cpg: str | Path) -> dict[str, Any] | None:
-    """``{"mode", "control_rate_hz"}`` of the training run whose ``config.toml`` lies beside the
-    CPG file ``cpg`` (a run's ``cpg_best.toml`` or ``cpg_learned.toml``), or None when there is no
-    such run (a preset, or a file elsewhere): how ``mubot simulate --cpg`` reruns that run's rollouts."""
+    """``{"mode", "control_rate_hz", "ramp_s"}`` of the training run whose ``config.toml`` lies
+    beside the CPG file ``cpg`` (a run's ``cpg_best.toml`` or ``cpg_learned.toml``; ``ramp_s``: its
+    ``[evaluation]`` soft start, s), or None when there is no such run (a preset, or a file
+    elsewhere): how ``mubot simulate --cpg`` reruns that run's rollouts."""
     path = Path(cpg)
     if path.suffix != ".toml" or not path.is_file() or not (path.parent / "config.toml").is_file():
         return None
@@ -244,4 +245,6 @@ def run_cpg_settings(cpg: str | Path) -> dict[str, Any] | None:
         return None  # a config.toml of something else, not a training run
     mode = check_choice(table.get("mode", "in-loop"), f"{where}: mode", MODES)
     rate = check_number(table.get("control_rate_hz", 20.0), f"{where}: control_rate_hz", minimum=0.0, strict_min=True)
-    return {"mode": mode, "control_rate_hz": rate}
+    ev = table.get("evaluation", {})
+    ramp = check_number(ev.get("ramp_s", 0.0) if isinstance(ev, dict) else 0.0, f"{where}: evaluation.ramp_s", minimum=0.0)
+    return {"mode": mode, "control_rate_hz": rate, "ramp_s": ramp}

@@ -113,3 +113,47 @@ def test_learn_round_trips_three_batches_with_every_optimizer(tmp_path, capsys, 
     assert ck["key"] == key_to_dict(key)
     assert not (d / "pending.json").exists()
     assert main(["ask", str(d)]) == 2 and "all 3 episodes are told" in capsys.readouterr().err
+
+
+def test_learn_status_reports_the_model_and_the_stopping_rule(tmp_path, capsys):
+    """BO after two told batches: the incumbent's predicted reward lies between the rewards told,
+    its share of the predicted optimum is at most 1, and --until-share stops at a share it has."""
+    d = tmp_path / "robot"
+    sets = ["--set", "optimizer.name=bo", "--set", "optimizer.rollouts=3", "--set", "optimizer.initial=4", "--set", "sim.duration_s=4.0"]
+    assert main(["learn", "init", "--out", str(d), "--episodes", "3", *sets]) == 0
+    assert main(["learn", "status", str(d), "--json"]) == 0
+    fresh = json.loads(capsys.readouterr().out.splitlines()[-1])
+    assert fresh["rollouts_used"] == 0 and fresh["rollouts_budget"] == 9 and fresh["stop"] is False
+    told = []
+    for _ in range(7):  # two whole batches and one set of the third
+        assert main(["ask", str(d), "--json"]) == 0
+        a = json.loads(capsys.readouterr().out)
+        told.append(_measured(a["parameters"]))
+        assert main(["tell", str(d), "--id", a["id"], f"--reward={told[-1]!r}"]) == 0
+        capsys.readouterr()
+    assert main(["learn", "status", str(d), "--json"]) == 0
+    st = json.loads(capsys.readouterr().out)
+    assert st["rollouts_used"] == 7 and st["episodes_done"] == 2 and st["best_measured_reward"] == max(told[:6])
+    assert min(told[:6]) - 0.1 <= st["incumbent_mean"] <= max(told[:6]) + 0.1 and st["incumbent_std"] >= 0
+    assert st["incumbent_mean"] <= st["predicted_optimum"] + 1e-9 and st["expected_improvement"] >= 0
+    assert main(["learn", "status", str(d), "--until-share", f"{min(st['share'], 1.0)!r}", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["stop"] is True
+    assert main(["learn", "status", str(d)]) == 0 and "stop: no" in capsys.readouterr().out
+    for argv, message in ((["learn", "status", str(d), "--until-share", "1.5"], "--until-share: must be <= 1"),
+                          (["learn", "status", str(d), "--out", "x"], "give the run directory only"),
+                          (["learn", "status"], "give the run directory only"),
+                          (["learn", "init", "--until-share", "0.9", "--out", str(tmp_path / "x")], "--until-share: belongs to")):
+        assert main(argv) == 2
+        err = capsys.readouterr().err.strip()
+        assert message in err and "\n" not in err
+    assert not (tmp_path / "x").exists()
+
+
+def test_until_share_needs_a_model(tmp_path, capsys):
+    d = tmp_path / "robot"
+    assert main(["learn", "init", "--out", str(d), *SETS]) == 0
+    capsys.readouterr()
+    assert main(["learn", "status", str(d), "--until-share", "0.9"]) == 2
+    assert 'needs a model of the reward (optimizer.name = "bo")' in capsys.readouterr().err
+    assert main(["learn", "status", str(d), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["rollouts_used"] == 0

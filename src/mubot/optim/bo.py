@@ -209,6 +209,24 @@ class BayesOpt:
             new = replace(new, tr=self._update_region(state.tr, float(r.max()), float(state.y.max()) if state.y.size else -np.inf))
         return new
 
+    def summary(self, state: BOState, key: np.random.Generator) -> dict[str, float]:
+        """What a person at the tank needs from the model, in reward units: the incumbent's
+        posterior mean and standard deviation (latent, noise excluded), the model's predicted
+        optimum (the highest posterior mean over the observations and ``candidates`` random
+        points drawn from ``key``), the incumbent's share of it, and the expected improvement over
+        the incumbent's mean of the best of those points; NaN before the first fit."""
+        if state.theta is None:
+            return {k: math.nan for k in ("incumbent_mean", "incumbent_std", "predicted_optimum", "share", "expected_improvement")}
+        post = self._posterior(state)
+        offset, scale = self._linear_scale(state.y)
+        U = np.vstack([state.X, key.random((self.config.candidates, self._u0.size))])
+        m_all, s_all = post.predict(U)
+        m, sd = post.predict(state.X[state.incumbent][None])
+        ei = float(np.max(s_all * np.exp(_log_h((m_all - m[0]) / s_all)))) * scale
+        best, inc = offset + scale * float(m_all.max()), offset + scale * float(m[0])
+        return {"incumbent_mean": inc, "incumbent_std": float(sd[0]) * scale, "predicted_optimum": best,
+                "share": inc / best if best > 0 else math.nan, "expected_improvement": ei}
+
     def noise_var(self, state: BOState) -> float:
         """The fitted white-noise variance (standardised reward units²; NaN before a fit)."""
         return math.nan if state.theta is None else self._posterior(state).noise
@@ -295,14 +313,24 @@ class BayesOpt:
     def _transform(self, y: np.ndarray) -> np.ndarray:
         """Rewards → the GP's targets: the tail below the median compressed logarithmically
         (scale: the median absolute deviation), then standardised."""
+        offset, scale = self._linear_scale(y)
+        return (self._warp(y) - offset) / scale
+
+    def _warp(self, y: np.ndarray) -> np.ndarray:
         z = y.astype(float).copy()
         if self.config.warp == "log-below-median" and z.size > 2:
             med = float(np.median(z))
             s = 1.4826 * float(np.median(np.abs(z - med))) or float(np.std(z)) or 1.0
             low = z < med
             z[low] = med - s * np.log1p((med - z[low]) / s)
+        return z
+
+    def _linear_scale(self, y: np.ndarray) -> tuple[float, float]:
+        """(offset, scale) of the standardisation: the GP's target z is (warp(y) − offset)/scale,
+        so above the median, where the warp is the identity, a reward is offset + scale z."""
+        z = self._warp(y)
         sd = float(z.std())
-        return (z - z.mean()) / (sd if sd > 0 else 1.0)
+        return float(z.mean()), (sd if sd > 0 else 1.0)
 
     def _posterior(self, state: BOState) -> "_Posterior":
         """The GP posterior at the state's hyper-parameters (theta: log signal variance, log

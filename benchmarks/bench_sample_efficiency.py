@@ -48,6 +48,7 @@ METHODS = {
     "Optuna GP": ("-bo", []),  # library samplers over the BO preset's box, the answer as BO's (library_samplers.py)
     "Optuna TPE": ("-bo", []),
     "BoTorch": ("-bo", []),
+    "BO+rep": ("-bo", ["optimizer.replicates=1"]),  # one of each batch of 5 re-measures the incumbent
     "CMA-ES": ("-cmaes", []),
     "PGPE": ("-in-loop", []),  # the thesis's settings with every row's in-loop CPG
     "random": ("-in-loop", ["optimizer.name=random"]),
@@ -83,7 +84,7 @@ def jobs(quick: bool, fresh: bool = False, trials=None, noises=None, methods=Non
     # BO first: the long runs start while the pool is fresh; by default the library samplers run on
     # the wave CPG's trial (the robot-learning preset's), where the done-when of issue 28 is measured
     out = [(m, t, n, s, budget, fresh) for m in methods or METHODS for t in trials or TRIALS for n in noises for s in seeds]
-    return [j for j in out if methods or j[0] not in LIBRARIES or j[1] == LIBRARY_TRIAL]
+    return [j for j in out if methods or j[0] not in (*LIBRARIES, "BO+rep") or j[1] == LIBRARY_TRIAL]
 
 
 def run(quick: bool = False, n_jobs: int = 1, fresh: bool = False, trials=None, noises=None, methods=None, n_seeds=None,

@@ -157,3 +157,34 @@ def test_until_share_needs_a_model(tmp_path, capsys):
     assert 'needs a model of the reward (optimizer.name = "bo")' in capsys.readouterr().err
     assert main(["learn", "status", str(d), "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["rollouts_used"] == 0
+
+
+def test_replicates_re_measure_the_incumbent_and_are_told_as_such(tmp_path, capsys):
+    """optimizer.replicates = 1: after the design each batch ends with the incumbent again (ask
+    says so, tell records it), and once a point is measured twice the answer is a re-measured one."""
+    d = tmp_path / "robot"
+    sets = ["--set", "optimizer.name=bo", "--set", "optimizer.rollouts=3", "--set", "optimizer.initial=3",
+            "--set", "optimizer.replicates=1", "--set", "sim.duration_s=4.0"]
+    assert main(["learn", "init", "--out", str(d), "--episodes", "3", *sets]) == 0
+    capsys.readouterr()
+    flags, told = [], []
+    for _ in range(9):
+        assert main(["ask", str(d), "--json"]) == 0
+        a = json.loads(capsys.readouterr().out)
+        assert main(["tell", str(d), "--id", a["id"], f"--reward={_measured(a['parameters'])!r}", "--json"]) == 0
+        t = json.loads(capsys.readouterr().out)
+        assert t["replicate"] == a["replicate"]
+        flags.append(a["replicate"])
+        told.append(a["parameters"])
+        if t["stepped"] and len(told) < 9:
+            incumbent = t["mean"]
+    assert flags == [False, False, False, False, False, True, False, False, True]  # the design first, then one a batch
+    assert told[5] == incumbent  # the set re-measured is the incumbent after episode 1
+    cfg = resolve(load_train_config(str(d / "config.toml")))
+    opt = cfg.make_optimizer()
+    st = opt.state_from_dict(json.loads((d / "checkpoint.json").read_text())["state"])
+    twice = [i for i, u in enumerate(st.X) if sum(np.allclose(u, v, rtol=0, atol=1e-9) for v in st.X) > 1]
+    assert twice and st.incumbent in twice
+    assert main(["learn", "init", "--out", str(tmp_path / "bad"), "--set", "optimizer.name=bo", "--set", "optimizer.rollouts=3",
+                 "--set", "optimizer.replicates=3"]) == 2
+    assert "optimizer.replicates: must be <= 2" in capsys.readouterr().err

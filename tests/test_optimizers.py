@@ -108,7 +108,7 @@ def test_registry_and_bad_settings():
 
 PURE = {"pgpe": {"name": "pgpe", "rollouts": 6, "symmetric": True, "step": "adam"}, "cmaes": {"name": "cmaes", "rollouts": 6},
         "cmaes-bipop": {"name": "cmaes", "rollouts": 4, "restarts": "bipop", "tolfun": 1e-1}, "random": {"name": "random", "rollouts": 5},
-        "bo": {"name": "bo", "rollouts": 3, "initial": 4}}
+        "bo": {"name": "bo", "rollouts": 3, "initial": 4}, "bo-replicates": {"name": "bo", "rollouts": 3, "initial": 3, "replicates": 1}}
 
 
 def _plain(opt, st) -> str:

@@ -52,7 +52,8 @@ def _deliver(d: Path, as_json: bool):
         if as_json:
             emit(out, True)
         else:
-            print(f"mubot ask: {out['id']} (episode {out['episode']}, rollout {out['rollout'] + 1} of {out['rollouts']})")
+            again = "; a replicate: the incumbent measured again" if out["replicate"] else ""
+            print(f"mubot ask: {out['id']} (episode {out['episode']}, rollout {out['rollout'] + 1} of {out['rollouts']}{again})")
             for k, v in out["parameters"].items():
                 print(f"  {k} = {v!r}")
             print(f"  files: {files['cpg_toml']}, {files['c']}/, {files['voltages_csv']}")

@@ -27,8 +27,9 @@ Determinism and resume: the state holds every observation, the seed of the next 
 maximisation's restarts (drawn from the key at each ask) and the fitted kernel hyper-parameters
 (log values, as scikit-learn keeps them); the GP is refitted from those alone, so a checkpoint
 written as JSON continues bit for bit, and the state is immutable (ask and tell return a new one). ``mean`` is the
-incumbent (the observed point of highest posterior mean), ``std`` half the fitted length scales in
-parameter units (the distance over which the surrogate expects the reward to change).
+incumbent (the observed point of highest posterior mean; with ``replicates``, of those measured
+more than once, once there are any: the posterior mean of the best re-measured point), ``std``
+half the fitted length scales in parameter units (the distance over which the surrogate expects the reward to change).
 """
 
 from __future__ import annotations
@@ -90,6 +91,7 @@ class BOConfig:
     trust_region: bool = False  # TuRBO's box around the incumbent (Eriksson et al. 2019)
     candidates: int = 1024  # random points scored per acquisition maximisation
     local_starts: int = 4  # of which the best are polished by L-BFGS-B
+    replicates: int = 0  # rollouts of each batch after the design that re-measure the incumbent
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "popsize", check_int(self.popsize, "optimizer.rollouts", minimum=1))  # 5.0 -> 5
@@ -109,6 +111,8 @@ class BOConfig:
         object.__setattr__(self, "restarts", check_int(self.restarts, "optimizer.restarts", minimum=0, maximum=50))  # 5.0 -> 5
         object.__setattr__(self, "candidates", check_int(self.candidates, "optimizer.candidates", minimum=16))  # 5.0 -> 5
         object.__setattr__(self, "local_starts", check_int(self.local_starts, "optimizer.local_starts", minimum=0, maximum=self.candidates))  # 5.0 -> 5
+        object.__setattr__(self, "replicates", check_int(self.replicates, "optimizer.replicates", minimum=0,
+                                                         maximum=self.popsize - 1))  # at least one new point a batch
 
     def to_dict(self) -> dict[str, Any]:
         return config_table(self)
@@ -185,16 +189,21 @@ class BayesOpt:
         return BOState(design=design, X=np.empty((0, d)), y=np.empty(0))
 
     def ask(self, state: BOState, key: np.random.Generator) -> tuple[np.ndarray, BOState]:
-        """The next design points, then the acquisition's maximisers (drawing from ``key``)."""
+        """The next design points, then the acquisition's maximisers (drawing from ``key``);
+        once the design is spent, ``replicates`` of them are the incumbent again (last in the
+        batch, exactly :meth:`mean`): a re-measurement, budget counted."""
         q = self.popsize
         take = state.design[:q]
+        k = self.config.replicates if take.shape[0] == 0 and state.incumbent >= 0 else 0
         batch = [take]
-        if take.shape[0] < q:
-            batch.append(self._propose(state, q - take.shape[0], take, key))
+        if take.shape[0] < q - k:
+            batch.append(self._propose(state, q - k - take.shape[0], take, key))
         first = state.X.shape[0] == 0 and self.config.include_mean and state.design.shape[0] == self.config.initial
         theta = self._to_theta(np.vstack(batch))
         if first:  # the start itself, not its round trip through the unit cube (an ulp off on log axes)
             theta[0] = self._mu0
+        if k:
+            theta = np.vstack([theta, np.tile(self.mean(state), (k, 1))])
         return theta, replace(state, design=state.design[take.shape[0]:], fit_seed=int(key.integers(2**31 - 1)))
 
     def tell(self, state: BOState, x: np.ndarray, f: np.ndarray) -> BOState:
@@ -204,6 +213,9 @@ class BayesOpt:
         gp = self._fit(X, y, state.fit_seed)
         new = replace(state, X=X, y=y, theta=gp.kernel_.theta.copy())
         mu = self._posterior(new).mean(X)
+        measured = _measured_twice(X) if self.config.replicates else np.zeros(len(X), dtype=bool)
+        if measured.any():  # the answer: the re-measured point of highest posterior mean
+            mu = np.where(measured, mu, -np.inf)
         new = replace(new, incumbent=int(np.argmax(mu)))
         if self.config.trust_region and new.design.shape[0] == 0:
             new = replace(new, tr=self._update_region(state.tr, float(r.max()), float(state.y.max()) if state.y.size else -np.inf))
@@ -429,6 +441,13 @@ class _Posterior:
     def believe(self, u: np.ndarray, value: float) -> "_Posterior":
         """The posterior with u observed at ``value`` (the Kriging believer's fantasy)."""
         return _Posterior(np.vstack([self.X, u[None]]), np.append(self.z, value), self.signal, self.lengths, self.noise)
+
+
+def _measured_twice(X: np.ndarray) -> np.ndarray:
+    """Which observed points (unit cube) were measured more than once (within 1e-9: a replicate
+    goes through parameter units and back)."""
+    close = np.all(np.abs(X[:, None, :] - X[None, :, :]) <= 1e-9, axis=-1)
+    return close.sum(axis=1) > 1
 
 
 def _first_bad(bad: np.ndarray, what: str, *values: np.ndarray) -> None:

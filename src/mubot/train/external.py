@@ -120,6 +120,7 @@ def _new_batch(run: _Ext) -> dict:
     n = len(X)
     p = {"episode": run.done + 1, "X": np.asarray(X).tolist(), "asked": [False] * n, "rewards": [None] * n,
          "speeds": [None] * n, "powers": [None] * n, "mu": mu.tolist(), "sigma": sigma.tolist(),
+         "replicate": [run.done > 0 and bool(np.array_equal(x, mu)) for x in X],  # the incumbent again (BO's optimizer.replicates)
          "state": opt.state_to_dict(state_next), "key": key_to_dict(run.key), "optimizer": run.cfg.optimizer_name,
          **identity_fields(run.cfg)}
     write_json(run.d / PENDING, p)
@@ -130,7 +131,13 @@ def _result(run: _Ext, i: int) -> dict[str, Any]:
     p = run.pending
     x = np.asarray(p["X"][i])
     return {"id": f"{p['episode']}-{i}", "episode": p["episode"], "rollout": i, "rollouts": len(p["X"]),
-            "parameters": run.cfg.space.as_dict(x), "vector": x, "cfg": run.cfg}
+            "replicate": _replicate(p, i), "parameters": run.cfg.space.as_dict(x), "vector": x, "cfg": run.cfg}
+
+
+def _replicate(p: dict, i: int) -> bool:
+    """Whether set ``i`` of the batch re-measures the incumbent (batches of 0.2.0 have no flags)."""
+    flags = p.get("replicate")
+    return bool(flags[i]) if isinstance(flags, list) and i < len(flags) else False
 
 
 def ask(run_dir: str | Path, deliver: Callable[[dict[str, Any]], None] | None = None) -> dict[str, Any]:
@@ -239,8 +246,8 @@ def tell(run_dir: str | Path, reward: float, speed: float | None = None, power: 
         write_json(d / PENDING, p)  # the observation is recorded: everything after is recoverable
         if any(r is None for r in p["rewards"]):
             return {"id": ident, "episode": p["episode"], "told": sum(r is not None for r in p["rewards"]),
-                    "rollouts": len(p["X"]), "stepped": False}
-        return {"id": ident, **_step(run)}
+                    "rollouts": len(p["X"]), "replicate": _replicate(p, i), "stepped": False}
+        return {"id": ident, "replicate": _replicate(p, i), **_step(run)}
 
 
 def _nan(values: list) -> np.ndarray:

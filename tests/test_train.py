@@ -217,3 +217,7 @@ def test_learned_cpg_files_of_a_wave_run_swim_the_learned_gait(tmp_path, capsys)
     ctrl, _ = cpg_controller_from_spec(d / "cpg_best.toml", 4, ramp_s=0.5)
     rec = simulate(load_robot(d / "robot.toml"), ctrl, cfg.sim, fluid=cfg.fluid, record="minimal")
     assert cfg.reward(rec)[0] == best["reward"] == best["evaluation"]["reward"]
+    # the exported C does not ramp: its provenance says how the run's soft start went
+    from mubot.export.sources import from_run
+
+    assert any("soft start" in line and "0.5 s" in line for line in from_run(d).provenance)

@@ -57,7 +57,7 @@ def _parameters_file(src: Path, space) -> dict:
 def _rollout(args, progress, record_rate: float = 100.0):
     import numpy as np
 
-    from ..cpg import cpg_rollout, load_cpg
+    from ..cpg import Start, cpg_rollout, load_cpg
     from ..robot import load_robot
     from ..sim import SimConfig
     from ..train.runfiles import open_run
@@ -72,13 +72,14 @@ def _rollout(args, progress, record_rate: float = 100.0):
         params, _ = run.parameters(args.which or "learned")
         robot = load_robot(args.robot) if args.robot else run.cfg.robot
         space, fluid, mode = run.cfg.space, run.cfg.fluid, run.cfg.mode
+        ramp = run.cfg.evaluation.ramp_s  # the run's soft start: the rollout it scored from rest
         duration = args.duration or run.cfg.sim.duration
         label = f"{run.cfg.name}: {args.which or 'learned'}"
     else:
         if args.which is not None:
             raise ConfigError("--which: only with a run directory (a preset, TOML or JSON has one set of parameters)")
         robot = load_robot(args.robot or "mubot-5")
-        fluid, mode = None, "in-loop"
+        fluid, mode, ramp = None, "in-loop", 0.0
         duration = args.duration or 11.0
         if src.suffix == ".json":
             space = load_cpg("thesis-table-4-1").resized(robot.n_joints).space
@@ -88,7 +89,8 @@ def _rollout(args, progress, record_rate: float = 100.0):
             spec = load_cpg(args.source).resized(robot.n_joints)
             space, params, label = spec.space, None, spec.name
     x = space.defaults() if params is None else np.array([float(params[n]) for n in space.names])
-    roll = cpg_rollout(robot, space, x[None], SimConfig(duration=duration, record_rate=record_rate), mode=mode, fluid=fluid)
+    roll = cpg_rollout(robot, space, x[None], SimConfig(duration=duration, record_rate=record_rate), mode=mode, fluid=fluid,
+                       start=Start(ramp))
     return roll.recording, label
 
 

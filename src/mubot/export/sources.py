@@ -96,6 +96,10 @@ def from_run(run_dir: str | Path, which: str = "learned") -> ExportSource:
             f"{'finished' if run.finished else 'unfinished'}): {which} = {label}, from {files}",
             f"CPG: {cfg.cpg.name!r}, layout {cfg.space.layout!r}, mode {cfg.mode!r}, control rate {cfg.control_rate:g} Hz",
             f"robot: {cfg.robot.name}, {cfg.robot.n_joints} joints (the run's robot.toml)")
+    if cfg.evaluation.ramp_s > 0:  # the run's soft start is not in the exported step: the caller ramps
+        prov += (f"soft start: the run scored its rollouts with the voltages ramped in over {cfg.evaluation.ramp_s:g} s "
+                 f"([evaluation] ramp_s), r = 6s^5 - 15s^4 + 10s^3, s = t / {cfg.evaluation.ramp_s:g} s; this code does not "
+                 f"ramp: scale its voltages by r while t < {cfg.evaluation.ramp_s:g} s",)
     return ExportSource(net, cfg.robot, float(step), float(cfg.control_rate), f"{cfg.name}-{which}", prov, params)
 
 

@@ -3,13 +3,16 @@ field, exit 2, and no file left behind (not even a lock)."""
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import subprocess
 import sys
+import tomllib
 from pathlib import Path
 
 import pytest
+import tomli_w
 
 import mubot
 from mubot.cli.main import main
@@ -48,11 +51,23 @@ def here(tmp_path, monkeypatch):
     for name, data in (("empty_metrics", b""), ("binary_metrics", bytes(range(256)) * 4), ("nul_metrics", b"episode\x00,x\n1,abc\n")):
         shutil.copytree(RELEASE / "train", name)
         (Path(name) / "metrics.csv").write_bytes(data)
+    for name in ("learnrun", "badpending"):
+        shutil.copytree(RELEASE / "learn", name)
+        (Path(name) / ".lock").touch()  # a run's own lock file (the fixture's was left out)
+    pending = json.loads((Path("badpending") / "pending.json").read_text())
+    pending["X"][0] = pending["X"][0][:3]
+    (Path("badpending") / "pending.json").write_text(json.dumps(pending))
+    assert main(["learn", "init", "--out", "otheropt", "--set", "optimizer.rollouts=2", "--set", "sim.duration_s=3"]) == 0
+    assert main(["ask", "otheropt", "--json"]) == 0
+    cfg = tomllib.loads((Path("otheropt") / "config.toml").read_text())
+    cfg["optimizer"] = {"name": "random", "rollouts": 2}
+    (Path("otheropt") / "config.toml").write_text(tomli_w.dumps(cfg))
     return tmp_path
 
 
 def _tree(root: Path) -> dict[str, bytes]:
-    return {str(p.relative_to(root)): (p.read_bytes() if p.is_file() else b"") for p in root.rglob("*")}
+    """Every path under ``root`` and its bytes (a run's lock file holds the pid of its last holder)."""
+    return {str(p.relative_to(root)): (p.read_bytes() if p.is_file() and p.name != ".lock" else b"") for p in root.rglob("*")}
 
 
 CASES = [
@@ -93,11 +108,22 @@ CASES = [
     (["train", "--resume", "empty_metrics", "--episodes", "3"], "empty_metrics/metrics.csv: empty"),
     (["train", "--resume", "binary_metrics", "--episodes", "3"], "binary_metrics/metrics.csv: corrupt CSV"),
     (["train", "--resume", "nul_metrics", "--episodes", "3"], "nul_metrics/metrics.csv: corrupt CSV"),
+    # the robot loop: told values that overflow, runs that are not there, damaged or foreign batches
+    (["tell", "learnrun", "--id", "2-0", "--reward", "1e308"], "--reward: must be <= 1e+100, got 1e+308"),
+    (["tell", "learnrun", "--id", "2-0", "--reward", "-1e308"], "--reward: must be >= -1e+100"),
+    (["tell", "learnrun", "--id", "2-0", "--reward", "1", "--speed", "1e200"], "--speed: must be <= 1e+100"),
+    (["ask", "nope"], "run directory 'nope' not found"),
+    (["tell", "nope", "--reward", "1"], "run directory 'nope' not found"),
+    (["ask", "badpending"], "badpending/pending.json: X[0]: expected 6 values, got 3"),
+    (["tell", "badpending", "--reward", "1"], "badpending/pending.json: X[0]: expected 6 values, got 3"),
+    (["ask", "otheropt"], "otheropt/pending.json: written by another configuration: optimizer.name is 'random' now, 'pgpe'"),
+    (["tell", "otheropt", "--reward", "1"], "optimizer.name is 'random' now, 'pgpe' when the run started"),
 ]
 
 
 @pytest.mark.parametrize("argv, message", CASES, ids=[" ".join(a)[:60] for a, _ in CASES])
 def test_bad_input_is_one_line_and_leaves_nothing(argv, message, here, capsys):
+    capsys.readouterr()
     before = _tree(here)
     assert main(argv) == 2, argv
     err = capsys.readouterr().err

@@ -218,3 +218,175 @@ def test_a_sweep_killed_leaves_no_worker_alive(tmp_path):
     for w in alive:  # the failure is reported, not left running
         os.kill(w, signal.SIGKILL)
     assert not alive
+
+
+# --- the robot loop: kill -9 before every write of ask and tell, then go on as a person would
+
+WRITES = ("replace", "rename", "unlink", "fsync")  # every file a command changes goes through one of these
+LEARN = ["--episodes", "2", "--set", "optimizer.rollouts=2", "--set", "sim.duration_s=3"]
+
+
+class _Sink:
+    """stdout of a forked command, buffered as a terminal's is: what is flushed is what the person
+    saw (written to ``fd``); each write and flush is a point the command can be killed at."""
+
+    def __init__(self, hit, fd: int):
+        self.hit, self.fd, self.buf = hit, fd, ""
+
+    def write(self, text: str) -> int:
+        self.hit()
+        self.buf += text
+        return len(text)
+
+    def flush(self) -> None:
+        self.hit()
+        os.write(self.fd, self.buf.encode())
+        self.buf = ""
+
+
+def _killed_at(argv: list[str], n: int, seen: Path) -> bool:
+    """Run ``mubot argv`` in a forked child that SIGKILLs itself just before its n-th write (or
+    output), what it showed in ``seen``; True if it was killed, False if it finished first."""
+    pid = os.fork()
+    if pid == 0:  # the child: no cleanup of any kind runs after the kill
+        count = [0]
+
+        def hit() -> None:
+            count[0] += 1
+            if count[0] == n:
+                os.kill(os.getpid(), signal.SIGKILL)
+
+        def hooked(f):
+            def call(*a, **k):
+                hit()
+                return f(*a, **k)
+            return call
+
+        try:
+            fd = os.open(seen, os.O_WRONLY | os.O_CREAT | os.O_TRUNC)
+            for name in WRITES:
+                setattr(os, name, hooked(getattr(os, name)))
+            sys.stdout, sys.stderr = _Sink(hit, fd), _Sink(lambda: None, os.open(os.devnull, os.O_WRONLY))
+            os._exit(main(argv))
+        except BaseException:
+            os._exit(99)
+    deadline = time.monotonic() + 120  # a guard against a hang, not a timing
+    while (done := os.waitpid(pid, os.WNOHANG))[0] == 0:
+        if time.monotonic() > deadline:
+            os.kill(pid, signal.SIGKILL)
+            os.waitpid(pid, 0)
+            raise AssertionError(f"{argv} hung")
+        time.sleep(0.005)
+    status = done[1]
+    if os.WIFSIGNALED(status):
+        assert os.WTERMSIG(status) == signal.SIGKILL
+        return True
+    assert os.WEXITSTATUS(status) == 0, f"{argv} failed unkilled"
+    return False
+
+
+def _reward(parameters: dict) -> float:
+    """The robot's measurement: a function of the set's parameters, so a reward filed under the
+    wrong set changes the run."""
+    return round(sum(v * (k + 1) for k, v in enumerate(parameters.values())) * 1e-3, 12)
+
+
+class _Person:
+    """Someone driving the run: asks until two sets of episode 1 are in hand, tells the second,
+    then the first (the optimiser steps), asks for a set of episode 2 and tells it without --id.
+    A command that died without showing its result is run again; a set shown twice is the same
+    set. ``kill = (k, n)``: the k-th command is killed before its n-th write."""
+
+    def __init__(self, d: Path, capsys, kill: tuple[int, int] | None = None):
+        self.d, self.capsys, self.kill, self.issued, self.killed = d, capsys, kill, 0, False
+
+    def run(self, argv: list[str]) -> dict | None:
+        self.issued += 1
+        if self.kill and self.issued == self.kill[0] + 1:
+            seen = self.d.parent / f"{self.d.name}.seen"
+            self.killed = _killed_at(argv, self.kill[1], seen)
+            text = seen.read_text()
+            return json.loads(text) if text.endswith("\n") else None
+        assert main(argv) == 0, (self.kill, argv, self.capsys.readouterr().err)
+        return json.loads(self.capsys.readouterr().out)
+
+    def until(self, argv: list[str]) -> dict:
+        while (out := self.run(argv)) is None:
+            pass
+        return out
+
+    def tell(self, ident: str | None, parameters: dict) -> dict:
+        return self.until(["tell", str(self.d), *(["--id", ident] if ident else []), f"--reward={_reward(parameters)!r}", "--json"])
+
+    def session(self) -> list[str]:
+        held: dict[str, dict] = {}
+        while len(held) < 2:
+            out = self.until(["ask", str(self.d), "--json"])
+            held.setdefault(out["id"], out["parameters"])
+        for ident in reversed(list(held)):
+            self.tell(ident, held[ident])
+        while (out := self.until(["ask", str(self.d), "--json"]))["episode"] != 2:
+            pass
+        self.tell(None, out["parameters"])
+        return [*held, out["id"]]
+
+
+def _state(d: Path) -> dict:
+    """What a run holds: its files (but the lock), metrics.csv's bytes, the checkpoint and batch."""
+    files = sorted(str(p.relative_to(d)) for p in d.rglob("*") if p.name != ".lock")
+    read = (lambda name: json.loads((d / name).read_text()) if (d / name).exists() else None)
+    return {"files": files, "metrics": (d / "metrics.csv").read_bytes(), "checkpoint": read("checkpoint.json"),
+            "pending": read("pending.json")}
+
+
+def test_a_kill_at_any_write_of_ask_or_tell_loses_duplicates_and_misfiles_nothing(tmp_path, capsys):
+    start = tmp_path / "start"
+    assert main(["learn", "init", "--out", str(start), *LEARN]) == 0
+    capsys.readouterr()
+    ref = tmp_path / "ref"
+    shutil.copytree(start, ref)
+    ids = _Person(ref, capsys).session()
+    assert ids == ["1-0", "1-1", "2-0"]
+    expected = _state(ref)
+    assert expected["checkpoint"]["episodes_done"] == 1 and expected["pending"]["rewards"][0] is not None
+    kills = 0
+    for k in range(6):  # the six commands of the uninterrupted session
+        for n in range(1, 100):
+            d = tmp_path / "run"
+            shutil.rmtree(d, ignore_errors=True)
+            shutil.copytree(start, d)
+            person = _Person(d, capsys, kill=(k, n))
+            assert person.session() == ids, (k, n)  # the same sets, under the same ids
+            got = _state(d)
+            assert got == expected, (k, n)  # no reward lost, told twice or filed under another set; no file left
+            if not person.killed:
+                break
+            kills += 1
+    assert kills >= 20  # every command had writes to be killed at
+
+
+def test_a_tell_without_id_is_refused_when_two_sets_are_out(tmp_path, capsys):
+    d = tmp_path / "robot"
+    assert main(["learn", "init", "--out", str(d), *LEARN]) == 0
+    for _ in range(2):
+        assert main(["ask", str(d), "--json"]) == 0
+    capsys.readouterr()
+    assert main(["tell", str(d), "--reward", "0.1"]) == 2
+    err = capsys.readouterr().err
+    assert err == "mubot tell: error: --id: 2 sets are out (1-0, 1-1); say which with --id\n"
+    assert json.loads((d / "pending.json").read_text())["rewards"] == [None, None]
+
+
+def test_an_ask_whose_output_fails_hands_the_same_set_out_again(tmp_path, capsys):
+    d = tmp_path / "robot"
+    assert main(["learn", "init", "--out", str(d), *LEARN]) == 0
+    with open("/dev/full", "w") as full:
+        p = subprocess.run([sys.executable, "-m", "mubot", "ask", str(d)], stdout=full, stderr=subprocess.PIPE, text=True,
+                           env={**os.environ, "PYTHONPATH": str(Path(mubot.__file__).parents[1])})
+    assert p.returncode == 2 and p.stderr == "mubot ask: error: stdout: No space left on device\n"
+    assert json.loads((d / "pending.json").read_text())["asked"] == [False, False]  # never shown: not out
+    capsys.readouterr()
+    assert main(["ask", str(d), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["id"] == "1-0"
+    assert main(["tell", str(d), "--reward", "0.5"]) == 0  # the one set out: filed under 1-0
+    assert json.loads((d / "pending.json").read_text())["rewards"] == [0.5, None]

@@ -155,7 +155,7 @@ def ask(run_dir: str | Path, deliver: Callable[[dict[str, Any]], None] | None = 
         free = [i for i, a in enumerate(p["asked"]) if not a]
         if not free:
             raise ConfigError(f"{d}: every set of episode {p['episode']} is out; tell the rewards of "
-                              + ", ".join(_ids(p, _outstanding(p))) + " first")
+                              + ", ".join(_ids(p, _outstanding(run))) + " first")
         res = _result(run, free[0])
         if deliver is not None:
             deliver(res)
@@ -168,8 +168,15 @@ def _ids(p: dict, indices: list[int]) -> list[str]:
     return [f"{p['episode']}-{i}" for i in indices]
 
 
-def _outstanding(p: dict) -> list[int]:
-    return [i for i, (a, r) in enumerate(zip(p["asked"], p["rewards"])) if a and r is None]
+def _shown(run: _Ext, i: int) -> bool:
+    """Whether set ``i`` of the open batch may have been shown: marked, or its files written by an
+    ask killed before it could mark it (that ask printed it, or the next one prints it again)."""
+    p = run.pending
+    return p["asked"][i] or (run.d / "asks" / f"{p['episode']}-{i}").is_dir()
+
+
+def _outstanding(run: _Ext) -> list[int]:
+    return [i for i, r in enumerate(run.pending["rewards"]) if r is None and _shown(run, i)]
 
 
 def _parse_id(ident: str) -> tuple[int, int]:
@@ -184,7 +191,7 @@ def _which(run: _Ext, ident: str | None) -> int:
     """The rollout of the open batch a tell is for: ``ident``, or the one set that is out."""
     p = run.pending
     if ident is None:
-        out = _outstanding(p)
+        out = _outstanding(run)
         if len(out) > 1:
             raise ConfigError(f"--id: {len(out)} sets are out ({', '.join(_ids(p, out))}); say which with --id")
         if not out:
@@ -193,26 +200,36 @@ def _which(run: _Ext, ident: str | None) -> int:
     ep, i = _parse_id(ident)
     if ep != p["episode"] or not 0 <= i < len(p["X"]):
         raise ConfigError(f"--id: {ident} is not a set of the open episode {p['episode']}")
-    if not p["asked"][i] and not (run.d / "asks" / ident).is_dir():  # files written, killed before it was marked
+    if not _shown(run, i):
         raise ConfigError(f"--id: {ident} was never asked")
     return i
 
 
-def _told_before(run: _Ext, ident: str | None, told: tuple) -> dict[str, Any] | None:
-    """The answer to a tell of a set whose episode is already stepped (a tell retried after a
-    kill): the same values are no change, others are refused."""
+def _retried(run: _Ext, ident: str | None, told: tuple) -> dict[str, Any] | None:
+    """The answer to a tell run again after a kill (the same values for a set already told, or,
+    without --id and no set out, for the set told last), which changes nothing; other values for a
+    told set are refused. None: not a retry."""
     last = (run.ck or {}).get("last_batch")
-    if ident is None or last is None or _parse_id(ident)[0] != last["episode"]:
-        return None
-    i = _parse_id(ident)[1]
-    if not 0 <= i < len(last["rewards"]):
-        return None
-    before = (last["rewards"][i], last["speeds"][i], last["powers"][i])
-    if before != told:
-        raise ConfigError(f"--id: {ident} was told already (reward {before[0]!r}; episode {last['episode']} is stepped)")
-    return {"id": ident, "episode": last["episode"], "told": len(last["rewards"]), "rollouts": len(last["rewards"]),
-            "stepped": True, "already": True, "reward_mean": float(np.mean(last["rewards"])), "best_reward": run.ck["best"]["reward"],
-            "mean": run.cfg.space.as_dict(run.opt.mean(run.state))}
+    for batch, stepped in ((run.pending, False), (last, True)):
+        if batch is None:
+            continue
+        if ident is None:
+            i = batch.get("last")
+            if i is None or (run.pending is not None and _outstanding(run)):
+                continue
+        else:
+            ep, i = _parse_id(ident)
+            if ep != batch["episode"] or not 0 <= i < len(batch["rewards"]) or batch["rewards"][i] is None:
+                continue
+        before = (batch["rewards"][i], batch["speeds"][i], batch["powers"][i])
+        if before != told:
+            if ident is None:
+                continue
+            raise ConfigError(f"--id: {ident} was told already (reward {before[0]!r})")
+        n = sum(r is not None for r in batch["rewards"])
+        return {"id": f"{batch['episode']}-{i}", "episode": batch["episode"], "told": n, "rollouts": len(batch["rewards"]),
+                "stepped": stepped, "already": True}
+    return None
 
 
 def _measured(value: float | None, field: str) -> float | None:
@@ -227,7 +244,7 @@ def tell(run_dir: str | Path, reward: float, speed: float | None = None, power: 
     told = (_measured(reward, "--reward"), _measured(speed, "--speed"), _measured(power, "--power"))
     with RunLock(d, create=False):
         run = _load(d)
-        again = _told_before(run, ident, told)
+        again = _retried(run, ident, told)
         if again is not None:
             return again
         if run.pending is None:
@@ -235,13 +252,7 @@ def tell(run_dir: str | Path, reward: float, speed: float | None = None, power: 
         p = run.pending
         i = _which(run, ident)
         ident = f"{p['episode']}-{i}"
-        if p["rewards"][i] is not None:
-            before = (p["rewards"][i], p["speeds"][i], p["powers"][i])
-            if before != told:
-                raise ConfigError(f"--id: {ident} was told already (reward {p['rewards'][i]!r})")
-            return {"id": ident, "episode": p["episode"], "told": sum(r is not None for r in p["rewards"]),
-                    "rollouts": len(p["X"]), "stepped": False, "already": True}
-        p["asked"][i] = True
+        p["asked"][i], p["last"] = True, i
         p["rewards"][i], p["speeds"][i], p["powers"][i] = told
         write_json(d / PENDING, p)  # the observation is recorded: everything after is recoverable
         if any(r is None for r in p["rewards"]):
@@ -281,7 +292,7 @@ def _step(run: _Ext) -> dict[str, Any]:
     metrics.start(keep_rows=done)
     metrics.append(_row(run, r, v, pw, best))
     rollouts = (ck["rollouts_done"] if ck else 0) + len(r)
-    last = {"episode": done + 1, **{k: p[k] for k in ("rewards", "speeds", "powers")}}
+    last = {"episode": done + 1, "last": p.get("last"), **{k: p[k] for k in ("rewards", "speeds", "powers")}}
     run.ck = {"episodes_done": done + 1, "rollouts_done": rollouts, **identity_fields(cfg), "state": opt.state_to_dict(state),
               "key": key_to_dict(key), "best": best, "last_batch": last}
     write_json(d / "checkpoint.json", run.ck)

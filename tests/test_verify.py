@@ -179,3 +179,17 @@ def test_run_directory_flags_are_refused_for_a_run(tmp_path, capsys):
     (tmp_path / "config.toml").write_text("")
     assert main(["verify", str(tmp_path), "--robot", "mubot-5"]) == 2
     assert "--robot" in capsys.readouterr().err
+
+
+def test_verify_of_a_run_directory_is_final_json_block(tmp_path, capsys):
+    """`mubot verify RUN_DIR` recomputes the block the training wrote into final.json, with the
+    run's own step, reward, soft start and [verification] settings."""
+    d = tmp_path / "run"
+    assert main(["train", "wave-trial1", "--out", str(d), "--quiet", "--json", "--episodes", "1", "--set", "optimizer.rollouts=3",
+                 "--set", "sim.duration_s=1.0", "--set", 'reward={terms = [{type = "forward_velocity", weight = 0.01}]}',
+                 "--set", "verification.starts=2", "--set", "evaluation.starts=1"]) == 0
+    block = json.loads((d / "final.json").read_text())["verification"]
+    assert block["starts"] == 2 and block["ramp_s"] == 0.5 and len(block["start_speeds_m_s"]) == 2
+    out = _verify_json(capsys, str(d))
+    assert {k: out[k] for k in block} == block
+    assert _verify_json(capsys, str(d), "--starts", "0")["start_speeds_m_s"] == []

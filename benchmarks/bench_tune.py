@@ -9,7 +9,8 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from mubot.cluster.tune import load_tune, run_tune
+from mubot.cluster.study import run_tune
+from mubot.cluster.tune import load_tune
 from mubot.train.config import load_train_config, resolve
 from mubot.train.loop import train
 

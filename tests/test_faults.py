@@ -160,7 +160,7 @@ def test_ctrl_c_in_tune_is_one_line_and_the_trial_reruns(tmp_path, capsys):
     _wait_for(study, "trials/0001_seed=0/checkpoint.json", 1, p)
     p.send_signal(signal.SIGINT)
     _, err = p.communicate()
-    assert p.returncode == 130
+    assert p.returncode == 130, repr(err)
     last = err.strip().splitlines()[-1]
     assert "Traceback" not in err and "mubot train --resume" not in err, err
     assert last.startswith("mubot tune: interrupted;") and f"continues the study in {study}" in last

@@ -22,7 +22,8 @@ def register(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..cluster.ray_support import connect
-    from ..cluster.tune import check_out, load_tune, run_tune
+    from ..cluster.study import check_out, run_tune
+    from ..cluster.tune import load_tune
 
     tune = load_tune(args.tune)
     check_int(args.workers, "--workers", minimum=1, maximum=10_000)

@@ -44,6 +44,9 @@ def register(p: argparse.ArgumentParser) -> None:
     p.add_argument("--ramp", type=float, metavar="S",
                    help="with --cpg: the soft start, the CPG output ramped in smoothly over S seconds (default 0, or "
                         "the [evaluation] ramp_s of the run whose config.toml lies beside the CPG file)")
+    src.add_argument("--controller", metavar="KIND:V1,V2,...",
+                     help="any controller kind of mubot.sim.controllers.KINDS built from numbers, e.g. sine:10,3,0.8 "
+                          "(a wrong KIND is answered with the list)")
     p.add_argument("--heading", type=float, metavar="DEG",
                    help="with --cpg: steer onto this heading (deg, > 0 to the left) with the PD heading controller")
     p.add_argument("--heading-gains", metavar="KP,KD", help="the heading controller's gains (steer per rad, per rad/s; default 1,0.5)")
@@ -85,6 +88,8 @@ def _controller(args: argparse.Namespace, robot):
         source = {"cpg": str(args.cpg), "mode": mode, **({"control_rate_hz": rate} if mode == "precomputed" else {}),
                   **({"ramp_s": ramp} if ramp > 0 else {})}
         return ctrl, source, ("cpg", spec, None)
+    if args.controller:
+        return _numbers_controller(args.controller)
     a, f, lag = parse_floats("10,3,0.8" if args.sine is None else args.sine, "--sine", 3)
     return sine(a, f, lag), {"sine": {"amplitude_v": a, "frequency_hz": f, "phase_lag_rad": lag}}, None
 
@@ -104,6 +109,21 @@ def cpg_mode(args: argparse.Namespace) -> tuple[str, float, float]:
     if mode == "precomputed" and args.heading is not None:
         raise ConfigError("--heading: needs --mode in-loop (the heading controller steers the running CPG)")
     return mode, rate, ramp
+
+
+def _numbers_controller(text: str):
+    """(controller, summary entry, None) of ``--controller KIND:V1,V2,…`` (a kind of KINDS built
+    from numbers)."""
+    from ..sim.controllers import KINDS
+
+    built = {name: k for name, k in KINDS.items() if k.build}
+    name, _, values = text.partition(":")
+    if name not in built:
+        kinds = "; ".join(f"{n}:{','.join(k.numbers)}" for n, k in built.items())
+        raise ConfigError(f"--controller: expected KIND:V1,V2,... with KIND one of {kinds}; got {text!r}")
+    kind = built[name]
+    numbers = parse_floats(values, f"--controller {name}", len(kind.numbers))
+    return kind.build(*numbers), {"controller": {"kind": name, **dict(zip(kind.numbers, numbers))}}, None
 
 
 def _checks(args: argparse.Namespace, cfg) -> tuple[tuple[float, float], Path | None]:
@@ -177,6 +197,9 @@ def _write_out(d: Path, args: argparse.Namespace, rec, cfg, window, source: dict
             cmd += ["--ramp", repr(source["ramp_s"])]
         if args.heading is not None:
             cmd += ["--heading", repr(args.heading)] + (["--heading-gains", args.heading_gains] if args.heading_gains else [])
+    elif "controller" in source:
+        c = dict(source["controller"])
+        cmd += ["--controller", f"{c.pop('kind')}:" + ",".join(repr(v) for v in c.values())]
     else:
         s = source["sine"]
         cmd += ["--sine", f"{s['amplitude_v']!r},{s['frequency_hz']!r},{s['phase_lag_rad']!r}"]

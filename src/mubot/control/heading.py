@@ -28,7 +28,7 @@ from ..sim import DEFAULT_DT, ControllerBatch, Recording, SimConfig, State, adva
 from ..sim.controllers import matsuoka
 from ..sim.recording import body_heading
 
-__all__ = ["HeadingPD", "HeadingRun", "steer_heading", "step_response", "steerable_controller"]
+__all__ = ["HeadingPD", "HeadingRun", "steer_heading", "step_response", "steerable_controller", "steered_rows"]
 
 
 @dataclass(frozen=True)
@@ -65,20 +65,28 @@ def _wrap(a: float) -> float:
     return (a + math.pi) % (2 * math.pi) - math.pi
 
 
-def steerable_controller(spec: CPGSpec, n_joints: int) -> tuple[ControllerBatch, slice, np.ndarray, int]:
-    """(controller of one rollout, its tonic-input slice in the row, the inputs without steer
-    (2m), m): set ``rows[:, slice.start : slice.start + 2m] = inputs * steer_factors(steer)`` to steer."""
+def steerable_controller(spec: CPGSpec, n_joints: int) -> tuple[ControllerBatch, np.ndarray]:
+    """(controller of one rollout, its modules' tonic inputs without steer (2m)): rows steered by
+    ``steer`` (one per rollout) are :func:`steered_rows` ``(rows, inputs, steer)``."""
     net = spec.resized(n_joints).network
     if not isinstance(net, ModularNetwork):
         raise ConfigError("cpg: heading control needs a modular network (model = \"modular\")")
     mat = net.to_matsuoka()
     row = mat.controller_row()
-    s_slice = matsuoka.layout(mat.n, mat.n_outputs)["s"]
     m = net.modules
     # the tonic inputs without the network's own steer: the controller sets it each step
-    u2 = row[s_slice][: 2 * m] / steer_factors(np.broadcast_to(np.asarray(net.steer, dtype=float), (m,)))
+    u2 = matsuoka.inputs(row)[0, : 2 * m] / steer_factors(np.broadcast_to(np.asarray(net.steer, dtype=float), (m,)))
     ctrl = ControllerBatch(matsuoka.KIND, row[None].copy(), mat.z0()[None], None, n_joints)
-    return ctrl, s_slice, u2, m
+    return ctrl, u2
+
+
+def steered_rows(rows: np.ndarray, u2: np.ndarray, steer: np.ndarray) -> np.ndarray:
+    """``rows`` (B, ·) with their modules' tonic inputs set to ``u2`` (2m, without steer) steered
+    by ``steer`` (B,; > 0 turns left): a new array."""
+    m = u2.shape[0] // 2
+    s = matsuoka.inputs(rows)
+    s[:, : 2 * m] = u2 * np.stack([steer_factors(np.full(m, v)) for v in np.atleast_1d(steer)])
+    return matsuoka.with_inputs(rows, s)
 
 
 def steer_heading(robot: Robot | str, cpg: str | CPGSpec, heading: float | Callable[[float], float], duration: float = 20.0,
@@ -93,7 +101,7 @@ def steer_heading(robot: Robot | str, cpg: str | CPGSpec, heading: float | Calla
     if abs(per_control * dt - 1.0 / control_rate) > 1e-9:
         raise ConfigError(f"control_rate: 1/{control_rate:g} s must be a whole number of record periods (1/{record_rate:g} s)")
     command = heading if callable(heading) else (lambda t, h=float(heading): h)
-    ctrl, s_slice, u2, m = steerable_controller(load_cpg(cpg), robot.n_joints)
+    ctrl, u2 = steerable_controller(load_cpg(cpg), robot.n_joints)
     state = State.initial(robot, ctrl.z0)
     n_rec = cfg.n_records
     q, qd, z, e = (np.empty((1, n_rec + 1, a.shape[1])) for a in (state.q, state.qd, state.z, state.energy))
@@ -109,7 +117,7 @@ def steer_heading(robot: Robot | str, cpg: str | CPGSpec, heading: float | Calla
             psi_prev, psi_f = psi_f, psi_f + alpha * (psi - psi_f)
             rate = (psi_f - psi_prev) * control_rate if r else 0.0
             steer = float(np.clip(gains.kp * _wrap(command(t) - psi_f) - gains.kd * rate, -gains.limit, gains.limit))
-            ctrl.rows[0, s_slice.start: s_slice.start + 2 * m] = u2 * steer_factors(np.full(m, steer))
+            ctrl.rows[:] = steered_rows(ctrl.rows, u2, np.array([steer]))
             log_t.append(t), log_cmd.append(command(t)), log_psi.append(psi_f), log_steer.append(steer)
         for buf, a in ((q, state.q), (qd, state.qd), (z, state.z), (e, state.energy)):
             buf[0, r] = a[0]

@@ -90,7 +90,7 @@ def cpg_controller(networks: list[Network], n_joints: int, ramp_s: float = 0.0) 
         if g.n_outputs != n_joints:
             raise ConfigError(f"cpg: the network has {g.n_outputs} outputs; the robot has {n_joints} joints")
     rows = np.stack([g.controller_row() for g in gen])
-    rows[:, matsuoka.layout(gen[0].n, n_joints)["ramp"]] = ramp_s
+    rows = matsuoka.with_ramp(rows, ramp_s)
     z0 = np.stack([g.z0() for g in gen])
     return ControllerBatch(matsuoka.KIND, rows, z0, None, n_joints)
 

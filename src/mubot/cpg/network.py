@@ -77,20 +77,7 @@ class MatsuokaNetwork:
 
     def controller_row(self) -> np.ndarray:
         """The packed row of the compiled ``matsuoka`` controller (:mod:`mubot.sim.controllers.matsuoka`)."""
-        n, nj = self.n, self.n_outputs
-        row = np.zeros(matsuoka.row_length(n, nj))
-        row[0] = n
-        row[1] = nj
-        lay = matsuoka.layout(n, nj)
-        row[lay["tau_r"]] = self.tau_r
-        row[lay["tau_a"]] = self.tau_a
-        row[lay["b"]] = self.b
-        row[lay["s"]] = self.s
-        row[lay["C"]] = np.asarray(self.C, dtype=float).ravel()
-        if nj:
-            row[lay["F"]] = (np.zeros((n, nj)) if self.F is None else np.asarray(self.F, dtype=float)).ravel()
-            row[lay["O"]] = np.asarray(self.O, dtype=float).ravel()
-        return row
+        return matsuoka.pack(self.tau_r, self.tau_a, self.b, self.s, self.C, self.F, self.O)
 
     def z0(self) -> np.ndarray:
         return np.concatenate([self.x0, self.xa0]).astype(float)

@@ -12,9 +12,8 @@ from typing import Any
 
 import numpy as np
 
-from ..control.heading import steerable_controller
+from ..control.heading import steerable_controller, steered_rows
 from ..cpg import load_cpg
-from ..cpg.network import steer_factors
 from ..errors import ConfigError
 from ..physics.fluid import Fluid
 from ..physics.dynamics import segment_poses
@@ -213,14 +212,13 @@ class CPGSwimTask(SwimTask):
         net = spec.space.network(spec.space.defaults()).to_matsuoka()
         row = net.controller_row()
         self.base_row = row
-        self.s_slice = matsuoka.layout(net.n, net.n_outputs)["s"]
-        self.u0 = row[self.s_slice][0::2].copy()  # one input per module (both neurons share it)
+        self.u0 = matsuoka.inputs(row)[0, 0::2]  # one input per module (both neurons share it)
         self.u_scale = float(np.mean(np.abs(self.u0))) or 1.0
         return ControllerBatch(matsuoka.KIND, np.tile(row, (self.num, 1)), np.tile(net.z0(), (self.num, 1)), None, self.nj)
 
     def apply_action(self, a):
         u = self.u0 * (1.0 + self.modulation * np.clip(a, -1.0, 1.0))
-        self.controller.rows[:, self.s_slice] = np.repeat(u, 2, axis=1)
+        self.controller.rows[:] = matsuoka.with_inputs(self.controller.rows, np.repeat(u, 2, axis=1))
 
     def _reset_controller(self, rows):
         self.controller.rows[rows] = self.base_row
@@ -298,7 +296,7 @@ class ReachTask(SwimTask):
             return super()._controller(**extra)
         if extra:
             raise ConfigError(f"unknown argument(s): {', '.join(sorted(extra))}")
-        ctrl, self.s_slice, self.u2, self.m = steerable_controller(load_cpg(self.cpg_name), self.nj)
+        ctrl, self.u2 = steerable_controller(load_cpg(self.cpg_name), self.nj)
         self.base_row = ctrl.rows[0].copy()
         return ControllerBatch(matsuoka.KIND, np.tile(ctrl.rows, (self.num, 1)), np.tile(ctrl.z0, (self.num, 1)), None, self.nj)
 
@@ -309,8 +307,7 @@ class ReachTask(SwimTask):
         if self.action_kind == "voltages":
             return super().apply_action(a)
         self.steer = np.clip(a[:, 0], -1.0, 1.0) * self.steer_limit
-        i0 = self.s_slice.start
-        self.controller.rows[:, i0:i0 + 2 * self.m] = self.u2 * np.stack([steer_factors(np.full(self.m, s)) for s in self.steer])
+        self.controller.rows[:] = steered_rows(self.controller.rows, self.u2, self.steer)
 
     def _reset_controller(self, rows: np.ndarray) -> None:
         if self.action_kind == "voltages":

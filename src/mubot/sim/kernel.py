@@ -504,7 +504,7 @@ def _substep(P, kind, row, steps_per_cmd, t, h, step, max_events, stops, complia
         if stops:
             s_hit = _first_crossing(P, q, S, h_left, lock)
             s_rel = _first_release(S, lock)
-        s_kink = dispatch.first_event(kind, row, z, S[R_Z1], S[R_K1Z : R_K1Z + 4], h_left, 1e-9 / h_left)
+        s_kink = dispatch.first_event(kind, row, z, S[R_Z1], S[R_K1Z : R_K1Z + 4], t, h_left, 1e-9 / h_left)
         s_clip = _first_clip(P, kind, row, steps_per_cmd, t, step, z, S, h_left, 1e-9 / h_left, q.shape[0] - 3)
         if s_clip < s_kink:
             s_kink = s_clip

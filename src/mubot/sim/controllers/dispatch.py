@@ -1,7 +1,10 @@
 """One compiled entry per controller operation, dispatching on the kind: what the time loop calls.
 
 Branching on a small integer costs nothing next to a physics evaluation, and keeps one compiled
-time loop for every kind (a loop specialised per kind would multiply the compile time).
+time loop for every kind (a loop specialised per kind would multiply the compile time). Numba
+compiles these branches from the source, so each kind of ``KINDS`` (:mod:`mubot.sim.controllers`)
+has its branch written here; ``tests/test_controllers.py`` runs every kind of ``KINDS`` through
+these functions and fails, naming the kind, where its branch is missing.
 """
 
 from __future__ import annotations
@@ -50,11 +53,12 @@ def derivative(kind, row, z, phi, zd):  # pragma: no cover - compiled
 
 
 @jit(inline=True)
-def first_event(kind, row, z, z1, K, h, s_min):  # pragma: no cover - compiled
-    """Earliest fraction of a tried step (z → z1, stage derivatives K) at which the controller's
-    right-hand side has a kink the step must be cut at; 2.0 if none."""
+def first_event(kind, row, z, z1, K, t, h, s_min):  # pragma: no cover - compiled
+    """Earliest fraction of a tried step from time ``t`` (s) over ``h`` (s) (z → z1, stage
+    derivatives K) at which the controller has an event the step must be cut at — a kink of its
+    right-hand side, or a jump of its command in time; 2.0 if none."""
     if kind == matsuoka.KIND:
-        return matsuoka.first_kink(row, z, z1, K, h, s_min)
+        return matsuoka.first_event(row, z, z1, K, t, h, s_min)
     return 2.0
 
 

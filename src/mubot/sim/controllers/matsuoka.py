@@ -13,8 +13,10 @@ s = t/T_r < 1, then 1 (C², so RK4 keeps its order through it; T_r = 0: r ≡ 1,
 switch-on). State z = (x_1..x_n, x'_1..x'_n).
 
 Row layout: ``(n, n_joints)`` then the blocks of :func:`offsets` — τ_r, τ_a, b, s (per neuron),
-C (n×n, row-major), F (n×n_joints), O (n_joints×n), the ramp T_r (s, one value);
-:func:`layout` gives them as slices.
+C (n×n, row-major), F (n×n_joints), O (n_joints×n), the ramp T_r (s, one value). The layout
+is this module's alone: :func:`pack` writes a row, :func:`inputs` reads the tonic inputs s of
+rows, :func:`with_inputs` replaces them (what steering and the environments change each step)
+and :func:`with_ramp` sets the soft start.
 """
 
 from __future__ import annotations
@@ -23,8 +25,8 @@ import numpy as np
 
 from ...numerics import jit, rk4_dense_weights
 
-__all__ = ["KIND", "BLOCKS", "offsets", "layout", "row_length", "derivative", "command", "ramp", "first_kink",
-           "max_events", "integrate_network"]
+__all__ = ["KIND", "BLOCKS", "offsets", "layout", "row_length", "pack", "inputs", "with_inputs", "with_ramp",
+           "derivative", "command", "ramp", "first_kink", "first_event", "max_events", "integrate_network"]
 
 KIND = 2
 #: the blocks of a row, in the order of :func:`offsets`
@@ -53,6 +55,56 @@ def layout(n: int, n_joints: int) -> dict[str, slice]:
 
 def row_length(n: int, n_joints: int) -> int:
     return int(offsets(n, n_joints)[-1])
+
+
+def pack(tau_r: np.ndarray, tau_a: np.ndarray, b: np.ndarray, s: np.ndarray, C: np.ndarray,
+         F: np.ndarray | None = None, O: np.ndarray | None = None) -> np.ndarray:
+    """The row of a network of n neurons: τ_r, τ_a (s), b, s (n each), C (n×n), feedback F
+    (n×n_joints, V of input per rad; None: none) and output O (n_joints×n, V per unit of y; None:
+    no joints)."""
+    n = int(np.shape(tau_r)[0])
+    nj = 0 if O is None else int(np.shape(O)[0])
+    row = np.zeros(row_length(n, nj))
+    row[0] = n
+    row[1] = nj
+    lay = layout(n, nj)
+    row[lay["tau_r"]] = tau_r
+    row[lay["tau_a"]] = tau_a
+    row[lay["b"]] = b
+    row[lay["s"]] = s
+    row[lay["C"]] = np.asarray(C, dtype=float).ravel()
+    if nj:
+        row[lay["F"]] = (np.zeros((n, nj)) if F is None else np.asarray(F, dtype=float)).ravel()
+        row[lay["O"]] = np.asarray(O, dtype=float).ravel()
+    return row
+
+
+def _s(rows: np.ndarray) -> slice:
+    n, nj = int(rows[0, 0]), int(rows[0, 1])
+    if np.any(rows[:, 0] != n) or np.any(rows[:, 1] != nj):
+        raise ValueError("matsuoka rows: every row of a batch must have the same neurons and joints")
+    return layout(n, nj)["s"]
+
+
+def inputs(rows: np.ndarray) -> np.ndarray:
+    """The tonic inputs s (B, n) of rows (B, ·) of one network size (a copy)."""
+    rows = np.atleast_2d(rows)
+    return rows[:, _s(rows)].copy()
+
+
+def with_inputs(rows: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """Rows (B, ·) with their tonic inputs replaced by ``s`` ((B, n), or (n,) for all), a new array."""
+    out = np.array(np.atleast_2d(rows), dtype=float)
+    out[:, _s(out)] = s
+    return out
+
+
+def with_ramp(rows: np.ndarray, ramp_s: float | np.ndarray) -> np.ndarray:
+    """Rows (B, ·) with the soft start's ramp T_r set to ``ramp_s`` (s; 0: none), a new array."""
+    out = np.array(np.atleast_2d(rows), dtype=float)
+    _s(out)  # one network size
+    out[:, layout(int(out[0, 0]), int(out[0, 1]))["ramp"]] = np.reshape(ramp_s, (-1, 1)) if np.ndim(ramp_s) else ramp_s
+    return out
 
 
 @jit()
@@ -143,6 +195,13 @@ def first_kink(row, z, z1, K, h, s_min):  # pragma: no cover - compiled
         if s_min < hi_s < best:
             best = hi_s
     return best
+
+
+@jit(inline=True)
+def first_event(row, z, z1, K, t, h, s_min):  # pragma: no cover - compiled
+    """The dispatch's event of this kind in a step from time ``t`` (s): its first kink (the
+    network's right-hand side does not depend on t)."""
+    return first_kink(row, z, z1, K, h, s_min)
 
 
 @jit()

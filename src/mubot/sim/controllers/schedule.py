@@ -12,7 +12,7 @@ from ...errors import ConfigError
 from ...numerics import jit
 from .base import ControllerBatch
 
-__all__ = ["KIND", "schedule", "command"]
+__all__ = ["KIND", "schedule", "pack", "command"]
 
 KIND = 0
 
@@ -44,5 +44,10 @@ def schedule(voltages: np.ndarray, control_rate_hz: float = 20.0) -> ControllerB
         raise ConfigError(f"voltages: non-finite value at index {tuple(int(i) for i in bad)}")
     if not np.isfinite(control_rate_hz) or control_rate_hz <= 0:
         raise ConfigError(f"control_rate_hz: must be > 0, got {control_rate_hz!r}")
-    b, n_cmd, nj = v.shape
-    return ControllerBatch(KIND, np.ascontiguousarray(v.reshape(b, n_cmd * nj)), np.zeros((b, 0)), float(control_rate_hz), nj)
+    return ControllerBatch(KIND, pack(v), np.zeros((v.shape[0], 0)), float(control_rate_hz), v.shape[2])
+
+
+def pack(voltages: np.ndarray) -> np.ndarray:
+    """Rows (B, n_commands × n_joints) of voltages (B, n_commands, n_joints), V, row-major by command."""
+    b, n_cmd, nj = voltages.shape
+    return np.ascontiguousarray(voltages.reshape(b, n_cmd * nj))

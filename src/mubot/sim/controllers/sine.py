@@ -11,7 +11,7 @@ from ...errors import ConfigError
 from ...numerics import jit
 from .base import ControllerBatch
 
-__all__ = ["KIND", "sine", "command"]
+__all__ = ["KIND", "sine", "pack", "command"]
 
 KIND = 1
 
@@ -32,5 +32,9 @@ def sine(amplitude: float | np.ndarray, frequency: float | np.ndarray, phase_lag
             raise ConfigError(f"sine {name}: expected finite numbers, got {x!r}")
     if np.any(f < 0):
         raise ConfigError(f"sine frequency: must be >= 0 Hz, got {f.min():g}")
-    rows = np.ascontiguousarray(np.stack([a, f, d], axis=1))
-    return ControllerBatch(KIND, rows, np.zeros((len(a), 0)))
+    return ControllerBatch(KIND, pack(a, f, d), np.zeros((len(a), 0)))
+
+
+def pack(amplitude: np.ndarray, frequency: np.ndarray, phase_lag: np.ndarray) -> np.ndarray:
+    """Rows (B, 3) of B waves: (A V, f Hz, Δφ rad) each."""
+    return np.ascontiguousarray(np.stack([amplitude, frequency, phase_lag], axis=1))

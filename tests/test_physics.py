@@ -4,15 +4,18 @@ integrals, and the invariants of the ideal-fluid system."""
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 from scipy import integrate
 
 from mubot.physics import Fluid, build_model
+from mubot.physics.model import TERMS
 from mubot.physics import dynamics as D
 from mubot.physics.kernel import accel, scratch
 from mubot.robot import Segment, list_presets, load_robot, ellipse_perimeter
+from mubot.robot.model import HYDRO_KEYS
 from mubot.sim import SimConfig, schedule, simulate
 
 from .conftest import IDEAL, lossless
@@ -40,6 +43,54 @@ def test_kernel_equals_reference(name, rng):
         ref, j = D.accelerations(p, q, qd, V)
         np.testing.assert_allclose(ours, ref, rtol=1e-11, atol=1e-11 * np.abs(ref).max())
         np.testing.assert_allclose(cur, j.current, rtol=1e-13, atol=0)
+
+
+#: the dynamics with every term of TERMS off: the rigid chain and the commanded torques only
+ALL_OFF = Fluid(added_mass=False, end_terms="off", drag=False, friction=False, form_drag=False)
+
+
+def _switched(name: str, which: str):
+    """(robot, fluid): ``name`` with only the term ``which`` on, every term on (``"every term"``)
+    or none (``"no term"``)."""
+    robot = load_robot(name).with_joints(actuator={"back_emf": False}, stops="none", stiffness=0.0, damping=0.0)
+    fluid = ALL_OFF
+    terms = [TERMS[which]] if which in TERMS else list(TERMS.values()) if which == "every term" else []
+    for term in terms:
+        robot, fluid = term.on(robot, fluid)
+    return robot, fluid
+
+
+@pytest.mark.parametrize("which", [*TERMS, "every term"])
+@pytest.mark.parametrize("name", ["mubot-5", "eel-tapered"])
+def test_kernel_equals_reference_for_each_term(name, which, rng):
+    """Each switchable term (TERMS), and all of them at once, in the compiled kernel and the NumPy
+    reference; each one moves the accelerations (a switch that does nothing fails here)."""
+    robot, fluid = _switched(name, which)
+    p, p_off = build_model(robot, fluid), build_model(*_switched(name, "no term"))
+    n = robot.n_segments + 2
+    moved = 0.0
+    for _ in range(10):
+        q = rng.normal(size=n) * 0.6
+        qd = rng.normal(size=n) * 0.8
+        V = rng.uniform(-20, 20, size=n - 3)
+        ours, cur = _kernel_accel(p, q, qd, V)
+        ref, j = D.accelerations(p, q, qd, V)
+        np.testing.assert_allclose(ours, ref, rtol=1e-11, atol=1e-11 * np.abs(ref).max())
+        np.testing.assert_allclose(cur, j.current, rtol=1e-13, atol=0)
+        moved = max(moved, float(np.abs(ours - _kernel_accel(p_off, q, qd, V)[0]).max() / np.abs(ours).max()))
+    assert moved > 1e-6, f"switching on {which} did not change the accelerations"
+
+
+def test_every_robot_coefficient_of_a_term_is_a_hydrodynamics_key():
+    used = {key for term in TERMS.values() for key in term.hydro}
+    assert used <= set(HYDRO_KEYS), f"add {sorted(used - set(HYDRO_KEYS))} to robot/model.py HYDRO_KEYS"
+    assert set(HYDRO_KEYS) <= used, f"no term of TERMS switches on {sorted(set(HYDRO_KEYS) - used)}"
+
+
+def test_every_term_has_its_place_in_docs_physics():
+    text = (Path(__file__).resolve().parents[1] / "docs" / "physics.md").read_text(encoding="utf-8")
+    missing = [name for name in TERMS if f"`{name}`" not in text]
+    assert missing == [], f"docs/physics.md names no term {missing}"
 
 
 def test_lagrange_equations_by_finite_differences(rng):

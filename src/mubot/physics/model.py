@@ -5,19 +5,24 @@ arrays (SI units), and their packed table for the compiled kernel.
 array (``Model.packed()``, shape (rows, N)); per-joint rows fill the first N − 1 columns. The
 kernel addresses a row by name (``row("mass")``), so adding a quantity is a field here, its line
 in :func:`build_model`, and its use in the kernel and in the NumPy reference.
+
+:data:`TERMS` lists every term of the dynamics that can be switched on or off, with the settings
+that switch it on; the kernel-against-reference test runs each of them, and all together
+(``docs/extending.md``, "A fluid term").
 """
 
 from __future__ import annotations
 
+from dataclasses import replace
 from functools import lru_cache
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from ..robot.model import Robot
 from .fluid import FORM_DRAG, Fluid
 
-__all__ = ["Model", "build_model", "model_for", "row"]
+__all__ = ["Model", "Term", "TERMS", "build_model", "model_for", "row"]
 
 
 class Model(NamedTuple):
@@ -69,6 +74,41 @@ class Model(NamedTuple):
             a = np.asarray(a, dtype=float)
             out[i, : a.shape[0]] = a
         return out
+
+
+class Term(NamedTuple):
+    """A switchable term of the dynamics and the settings that turn it on: ``fluid`` fields of
+    :class:`Fluid`, ``joints`` fields of every joint, ``actuator`` fields of every voice coil and
+    ``hydro`` coefficients of the robot's ``[hydrodynamics]`` table (each key one of
+    ``robot.model.HYDRO_KEYS``), with values that make it act (not the defaults)."""
+
+    fluid: dict[str, Any] = {}
+    joints: dict[str, Any] = {}
+    actuator: dict[str, Any] = {}
+    hydro: dict[str, float] = {}
+
+    def on(self, robot: Robot, fluid: Fluid) -> tuple[Robot, Fluid]:
+        """``robot`` and ``fluid`` with this term switched on."""
+        robot = robot.with_joints(dict(self.actuator) or None, **self.joints)
+        if self.hydro:
+            robot = replace(robot, hydrodynamics=tuple({**dict(robot.hydrodynamics), **self.hydro}.items()))
+        return robot, replace(fluid, **self.fluid)
+
+
+#: every term the kernel and the NumPy reference (``dynamics.py``) compute that a setting turns on
+#: or scales, by name (docs/physics.md has each, under its name)
+TERMS: dict[str, Term] = {
+    "added_mass": Term(fluid={"added_mass": True}, hydro={"c_m": 1.3}),
+    "end_terms_body": Term(fluid={"end_terms": "body"}),
+    "end_terms_segments": Term(fluid={"end_terms": "segments"}),
+    "lateral_drag": Term(fluid={"drag": True}, hydro={"c_d": 2.1}),
+    "skin_friction": Term(fluid={"friction": True}, hydro={"c_f": 0.03}),
+    "form_drag": Term(fluid={"form_drag": True}, hydro={"form_drag": 1.5}),
+    "back_emf": Term(actuator={"back_emf": True}),
+    "joint_spring": Term(joints={"stiffness": 2e-3}),
+    "joint_damper": Term(joints={"damping": 3e-5}),
+    "compliant_stops": Term(joints={"stops": "compliant"}),
+}
 
 
 def row(name: str) -> int:

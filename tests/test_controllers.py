@@ -57,11 +57,13 @@ def test_every_kind_has_its_branch_in_each_dispatch_function(name):
     n_events = kind.module.max_events(row) if hasattr(kind.module, "max_events") else 0
     assert dispatch.max_events.py_func(kind.code, row) == n_events, f"dispatch.max_events for {name}"
     if hasattr(kind.module, "first_event"):
-        # a step across which the first state component changes sign: both see the same event
+        # a long step (0.5 s) across which the state changes sign: an event of the state or of
+        # the time inside it, the same through the dispatch
         z1, K = -z - 0.1, np.tile(-2.0 * z - 0.1, (4, 1))
-        expect = kind.module.first_event(row, z, z1, K, 0.13, 1e-3, 1e-6)
-        assert dispatch.first_event.py_func(kind.code, row, z, z1, K, 0.13, 1e-3, 1e-6) == expect
-        assert expect <= 1.0, f"{name}: no event found in a step across a sign change"
+        expect = kind.module.first_event(row, z, z1, K, 0.13, 0.5, 1e-6)
+        assert dispatch.first_event.py_func(kind.code, row, z, z1, K, 0.13, 0.5, 1e-6) == expect, \
+            f"dispatch.first_event has no branch for {name}"
+        assert expect <= 1.0, f"{name}: no event found in a 0.5 s step across a sign change"
     else:
         assert dispatch.first_event.py_func(kind.code, row, z, z, np.zeros((4, z.size)), 0.13, 1e-3, 1e-6) == 2.0
 
@@ -90,7 +92,7 @@ def test_every_kind_built_from_numbers_runs_from_the_cli(name, tmp_path, capsys)
 
 
 def test_an_unknown_controller_kind_is_one_line_listing_the_kinds(capsys):
-    assert main(["simulate", "--controller", "square:1,2,3"]) == 2
+    assert main(["simulate", "--controller", "no-such-kind:1,2,3"]) == 2
     err = capsys.readouterr().err.strip()
     assert "\n" not in err and "--controller: expected KIND:V1,V2,... with KIND one of" in err
     assert all(f"{n}:{','.join(k.numbers)}" in err for n, k in KINDS.items() if k.build is not None)

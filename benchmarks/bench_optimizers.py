@@ -7,8 +7,8 @@ cores; ``--quick``: one seed, the small budget, a few minutes).
 Per trial, optimiser and budget: the final mean's reward and speed (the search distribution's
 mean, re-simulated: what the learning returns), the best rollout seen, the final mean's power
 per actuator, and the rollouts each run needed before its mean (and its best rollout) first
-reached 90 % of the best reward known for the trial (the best final mean or rollout of every run
-here). The learning curves of all optimisers (the mean's reward against rollouts, median and
+reached 90 % of the best reward known for the trial in the thesis CPG's parameter space
+(``benchmarks/references.json``, ``python benchmarks/run.py references``). The learning curves of all optimisers (the mean's reward against rollouts, median and
 range over the seeds) go to ``benchmarks/out/optimizers.png``."""
 
 from __future__ import annotations
@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+import reference_data
 from trainings import median_range, run_training
 
 from mubot.report.style import new_figure, save
@@ -25,6 +26,8 @@ from mubot.train.config import apply_overrides, load_train_config, resolve
 SEEDS = (0, 1, 2, 3)
 #: label → (preset, budgets in rollouts: the thesis's, and 10,050)
 TRIALS = {"trial 1": ("thesis-trial1", (1005, 10050)), "trial 2": ("thesis-trial2", (830, 10050))}
+#: label → the task of benchmarks/references.json its marks are taken against
+TASKS = {"trial 1": "thesis-trial1", "trial 2": "thesis-trial2"}
 #: label → (preset suffix, extra settings, the trials it runs on)
 OPTIMIZERS = {
     "PGPE (thesis)": ("-in-loop", [], ("trial 1", "trial 2")),  # the thesis's settings, every row's in-loop CPG
@@ -56,13 +59,8 @@ def run(quick: bool = False) -> list[dict]:
 
 
 def _best_known(rows: list[dict]) -> dict[str, float]:
-    best: dict[str, float] = {}
-    for r in rows:
-        for run in r["runs"]:
-            m = run["metrics"]
-            best[r["trial"]] = max(best.get(r["trial"], -np.inf), float(m["best_so_far_reward"].max()),
-                                   float(run["final"]["reward"]))
-    return best
+    """Each trial's best known reward in the thesis CPG's space (benchmarks/references.json)."""
+    return {r["trial"]: reference_data.reward(TASKS[r["trial"]], "thesis") for r in rows}
 
 
 def _rollouts_to(run: dict, column: str, target: float) -> float | None:

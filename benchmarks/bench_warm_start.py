@@ -29,6 +29,7 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
+import reference_data  # noqa: E402
 from mubot.train.config import apply_overrides, load_train_config, resolve  # noqa: E402
 from mubot.train.loop import evaluate  # noqa: E402
 from sample_efficiency import cache_tag, curve_of, median_hits, rollouts_to, run_curve, value_at  # noqa: E402
@@ -38,14 +39,15 @@ SEEDS = (0, 1, 2, 3, 4)
 BUDGET = 200
 NOISES = (0.0, 0.10)
 #: the stand-in for the physical robot: mubot-5 with mis-modelled fluid coefficients
-REAL = ["robot.hydrodynamics.c_d=2.5", "robot.hydrodynamics.c_f=0.02", "robot.hydrodynamics.c_m=0.8"]
-#: trial 1's best rollout on the nominal model (CMA-ES IPOP, 10,050 rollouts, seed 0): reward 2.883
+STAND_IN = "mubot-5-stand-in"
+REAL = reference_data.STAND_INS[STAND_IN]
+#: trial 1's best rollout on the nominal model (CMA-ES IPOP, 10,050 rollouts, seed 0: ``mubot train
+#: thesis-trial1-cmaes --set optimizer.restarts=ipop --episodes 670``), inside the presets' box
 SIM_OPTIMUM = {"b": 1.1995067966511797, "tau1": 0.006583962832374248, "tau2": 0.12761601639768017,
                "a": 1.4048890050250573, "w": 0.0059644775375739855, "u": 29.998771815092642}
-#: the real robot's best known trial-1 reward: the best rollout of CMA-ES with IPOP restarts
-#: from the simulated optimum (step 0.1, 3,000 rollouts, seed 0; from the Table 4-1 start,
-#: 10,050 rollouts, it found 1.9578)
-REAL_BEST_KNOWN = 1.9653
+#: the real robot's best known trial-1 reward, from benchmarks/references.json (``python
+#: benchmarks/run.py references``: CMA-ES from the simulated optimum in the thesis CPG's space)
+REAL_BEST_KNOWN = reference_data.reward("thesis-trial1", "thesis", robot=STAND_IN)
 WARM = [f"cpg.parameters.{k}={v!r}" for k, v in SIM_OPTIMUM.items()]
 #: label → (preset, extra settings)
 METHODS = {

@@ -9,6 +9,7 @@ head speed over the reward's window (trial 1: the final 3 s of 11 s, eq. 3.2; tr
 
 from __future__ import annotations
 
+import sys
 from dataclasses import replace
 
 import numpy as np
@@ -69,7 +70,7 @@ def sine_grid(amplitudes, frequencies, lags, dt: float) -> dict:
 
 
 def cmaes_search(objective, x0, lower, upper, popsize: int, generations: int, sigma0: float, seed: int = 0,
-                 restarts: str = "none") -> dict:
+                 restarts: str = "none", label: str = "CMA-ES") -> dict:
     """Maximise ``objective`` (N, d) → rewards (N,) with the project's CMA-ES (box-normalised);
     returns the best rollouts seen (``top``: up to 5, best first; the start and the final mean
     among them) and the final mean's reward."""
@@ -79,10 +80,11 @@ def cmaes_search(objective, x0, lower, upper, popsize: int, generations: int, si
     state = opt.init(key)
     start = np.asarray(x0, float)[None]
     seen_x, seen_r, n = [start], [np.asarray(objective(start), dtype=float)], 1
-    for _ in range(generations):
+    for g in range(generations):
         X, state = opt.ask(state, key)
         r = np.asarray(objective(X), dtype=float)
         state = opt.tell(state, X, r)
+        print(f"{label} generation {g + 1}/{generations}: best {r.max():.5g}", file=sys.stderr, flush=True)
         seen_x.append(X)
         seen_r.append(r)
         n += X.shape[0]

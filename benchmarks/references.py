@@ -26,7 +26,8 @@ robot (mubot-5 with mis-modelled fluid coefficients, ``reference_data.STAND_INS`
 ``robot_sets``), the thesis's CPG only, searched as on mubot-5 from the same start.
 
 Every answer (the best rollouts seen and the final mean, best first) is re-simulated at a quarter
-of its step; the first whose speed and reward both move < 1 % is the entry (both speeds stored).
+of its step; the first whose speed and reward both move < 1 % is the entry (both speeds stored;
+better ones that moved more are kept as ``rejected_dt4``).
 An answer within 0.5 % of the box's width of a bound lists it in ``on_bound`` with the reason the
 bound is physical (``bound_notes``) or ``"box"`` where it is not."""
 
@@ -61,21 +62,26 @@ THESIS_BOX = ["cpg.bounds.u=[0.0, 60.0]"]
 #: (space, task) → preset, extra settings, start (None: the preset's; a dict; a task: its answer
 #: in this space), popsize, generations, sigma0 (share of the box), restarts
 CPG_SEARCH = {
-    ("wave", "thesis-trial1"): ("wave-trial1", WAVE_BOX, None, 15, 67, 0.2, "ipop"),
-    ("wave", "thesis-trial2"): ("wave-trial2", WAVE_BOX, "thesis-trial1", 10, 30, 0.1, "none"),
-    ("thesis", "thesis-trial1"): ("thesis-trial1-cmaes", THESIS_BOX, THESIS_IPOP_BEST, 15, 40, 0.1, "none"),
-    ("thesis", "thesis-trial2"): ("fast-trial2", THESIS_BOX, "thesis-trial1", 10, 40, 0.1, "none"),
+    ("wave", "thesis-trial1"): ("wave-trial1", WAVE_BOX, None, 15, 30, 0.2, "ipop"),
+    ("wave", "thesis-trial2"): ("wave-trial2", WAVE_BOX, "thesis-trial1", 10, 15, 0.1, "none"),
+    ("thesis", "thesis-trial1"): ("thesis-trial1-cmaes", THESIS_BOX, THESIS_IPOP_BEST, 10, 20, 0.1, "none"),
+    ("thesis", "thesis-trial2"): ("fast-trial2", THESIS_BOX, "thesis-trial1", 10, 20, 0.1, "none"),
 }
+#: the stand-ins' searches where they differ from mubot-5's: longer, with IPOP restarts (the
+#: simulated optimum is a start on the mis-modelled body, not near its optimum)
+STAND_IN_SEARCH = {("thesis", "thesis-trial1"): ("thesis-trial1-cmaes", THESIS_BOX, THESIS_IPOP_BEST, 15, 60, 0.1, "ipop")}
 #: the stand-ins' tasks (their spaces: the thesis's CPG, searched as on mubot-5)
 STAND_IN_TASKS = ("thesis-trial1",)
+#: further starts of the sine refinement: issue 22's clipped sine (22 V, 10 Hz, 1.35 rad: 0.3954 m/s)
+SINE_STARTS = {"issue-22": [22.0, 10.0, 1.35]}
 SINE_REFINE = {"popsize": 10, "generations": 25, "sigma0": 0.1}
 #: why a bound an answer sits on is the body's, not the search box's
 BOUND_NOTES = {
-    "sine": {"amplitude_v=upper": "box: a commanded amplitude of 30 V is a nearly square ±15 V wave"},
-    "wave": {"tau1=lower": "integrator: τ1 < 2.5 ms with a = 4 makes the CPG stiffer than RK4 at 1 ms integrates "
-                           "(h (1 + a)/τ1 > 2)",
+    "wave": {"tau1=lower": "integrator, not the body: τ1 >= 2.5 ms keeps h (1 + a)/τ1 <= 2 for every a <= 4 at the 1 ms "
+                           "step; a smaller τ1 needs a smaller step",
              "a=upper": "integrator: a > 4 at τ1 = 2.5 ms makes the CPG stiffer than RK4 at 1 ms integrates"},
-    "thesis": {"tau1=lower": "integrator: τ1 < 5 ms makes the CPG stiffer than RK4 at the 2 ms step integrates"},
+    "thesis": {"tau1=lower": "integrator: τ1 < 5 ms makes the CPG stiffer than RK4 at the 2 ms step integrates",
+               "w=lower": "model: w weighs the inhibition between modules (eq. 2.2), w >= 0; w = 0 uncouples them"},
 }
 
 
@@ -94,18 +100,28 @@ def _cached(path: Path, fresh: bool, compute):
     return value
 
 
+def _verified(path: Path, fresh: bool, top: list, compute) -> list[dict]:
+    """The cached re-simulation of the candidates ``top``, recomputed when they changed."""
+    cached = _cached(path, fresh, lambda: {"x": top, "rows": compute()})
+    return cached["rows"] if cached["x"] == top else _cached(path, True, lambda: {"x": top, "rows": compute()})["rows"]
+
+
 def _sine_stage(task: str, quick: bool, fresh: bool) -> dict:
     out, dt = _out(quick), 0.002
     grid = _cached(out / "sine_grid.json", fresh, lambda: rs.sine_grid(**(QUICK_GRID if quick else GRID), dt=dt))
     lo, hi = np.array([rs.SINE_BOX[n] for n in rs.SINE_NAMES]).T
     ref = dict(SINE_REFINE, **({"popsize": 4, "generations": 2} if quick else {}))
-    found = _cached(out / f"sine_{task}.json", fresh,
-                    lambda: rs.cmaes_search(rs.sine_objective(task, dt), grid[task]["x"], lo, hi, **ref))
+    runs = [_cached(out / f"sine_{task}{'' if name == 'grid' else '_' + name}.json", fresh,
+                    lambda x0=x0: rs.cmaes_search(rs.sine_objective(task, dt), x0, lo, hi, **ref, label=f"sine {task} {name}"))
+            for name, x0 in (("grid", grid[task]["x"]), *SINE_STARTS.items())]
+    found = {"top": sorted((c for r in runs for c in r["top"]), key=lambda c: -c["reward"]),
+             "rollouts": sum(r["rollouts"] for r in runs)}
     top = [c["x"] for c in found["top"][:3]]
-    checked = _cached(out / f"sine_{task}_verified.json", fresh, lambda: rs.verify_sine(task, np.array(top), dt))
+    checked = _verified(out / f"sine_{task}_verified.json", fresh, top, lambda: rs.verify_sine(task, np.array(top), dt))
     search = (f"grid of {grid['n']} sines (A {_span(GRID['amplitudes'])} V, f {_span(GRID['frequencies'])} Hz, lag "
               f"{_span(GRID['lags'])} rad), then CMA-ES ({ref['generations']} generations of {ref['popsize']}, σ0 "
-              f"{ref['sigma0']} of the box) from the grid's best for this task")
+              f"{ref['sigma0']} of the box) from the grid's best for this task and from "
+              + ", ".join(f"{k} {v}" for k, v in SINE_STARTS.items()))
     return {"candidates": top, "checked": checked, "dt_s": dt, "rollouts": grid["n"] + found["rollouts"], "search": search,
             "box": {n: list(rs.SINE_BOX[n]) for n in rs.SINE_NAMES}, "names": list(rs.SINE_NAMES), "lower": lo.tolist(),
             "upper": hi.tolist(), "grid_best": grid[task]}
@@ -116,7 +132,8 @@ def _span(v) -> str:
 
 
 def _cpg_sets(space: str, task: str, quick: bool, fresh: bool, robot: str) -> tuple[str, list[str], int, int, float, str]:
-    preset, box, start, popsize, gens, sigma0, restarts = CPG_SEARCH[(space, task)]
+    search = STAND_IN_SEARCH if robot in STAND_INS else CPG_SEARCH
+    preset, box, start, popsize, gens, sigma0, restarts = search[(space, task)]
     if isinstance(start, str):
         start = _cpg_stage(space, start, quick, fresh, robot)["entry_gait"]
     sets = [*STAND_INS.get(robot, []), *box, *(f"cpg.parameters.{k}={v!r}" for k, v in (start or {}).items())]
@@ -132,9 +149,9 @@ def _cpg_stage(space: str, task: str, quick: bool, fresh: bool, robot: str = rs.
     name = f"{space}_{task}" if robot == rs.ROBOT else f"{robot}_{space}_{task}"
     found = _cached(_out(quick) / f"{name}.json", fresh,
                     lambda: rs.cmaes_search(rs.cpg_objective(cfg), sp.defaults(), sp.lower(), sp.upper(), popsize, gens,
-                                            sigma0, restarts=restarts))
+                                            sigma0, restarts=restarts, label=f"{robot} {name}"))
     top = [c["x"] for c in found["top"][:3]]
-    checked = _cached(_out(quick) / f"{name}_verified.json", fresh, lambda: rs.verify_cpg(cfg, np.array(top)))
+    checked = _verified(_out(quick) / f"{name}_verified.json", fresh, top, lambda: rs.verify_cpg(cfg, np.array(top)))
     pick = _pick(checked)
     search = (f"CMA-ES{' with IPOP restarts' if restarts == 'ipop' else ''} ({gens} generations of {popsize}, σ0 "
               f"{sigma0} of the box) on preset {preset} with {' '.join('--set ' + s for s in sets)}")
@@ -177,6 +194,7 @@ def _entry(space: str, task: str, stage: dict) -> dict:
             "reward_dt4": c["reward_dt4"], "dt_s": stage["dt_s"], "relative_change_dt4": _change(c), "space": space,
             "gait": _gait(space, stage, x), "command": COMMAND, "search": stage["search"], "rollouts": stage["rollouts"],
             "box": stage["box"], "on_bound": {e: notes.get(e, "box") for e in edges},
+            "rejected_dt4": [{k: r[k] for k in ("speed_m_s", "speed_m_s_dt4", "reward", "reward_dt4")} for r in stage["checked"][:i]],
             "speed_window_s": list(rs.REWARD_PRESETS[task].window(rs.DURATION[task]) or (0.0, rs.DURATION[task]))}
 
 

@@ -14,19 +14,19 @@ import time
 import numpy as np
 
 import library_samplers
+import reference_data
 
 from mubot.optim import new_key
 from mubot.train.config import apply_overrides, load_train_config, resolve
 from mubot.train.loop import evaluate
 
-#: best known rewards (noise-free), and how they were found. The thesis's CPG: CMA-ES with IPOP
-#: restarts at 10x the budget (``mubot train thesis-trialN-cmaes --set optimizer.restarts=ipop
-#: --episodes 670|2010``: 10,050 rollouts), the highest final mean or rollout of its seeds
-#: (trial 1: 0.288 m/s, seed 0; trial 2: 0.249 m/s without drift). The travelling-wave CPG: the
-#: best gait known on this body in any parameter space, the final mean of ``mubot train
-#: wave-trial1 --seed 3`` (0.3707 m/s, above the refined best sine wave's 0.367), so its 90 %
-#: mark is stricter than the thesis CPG's.
-BEST_KNOWN = {"thesis-trial1": 2.8834, "wave-trial1": 3.707, "thesis-trial2": 24.96}
+#: best known rewards (noise-free), from benchmarks/references.json (``python benchmarks/run.py
+#: references``): for the thesis's CPG, the best in its parameter space (trial 1 and trial 2);
+#: for the travelling-wave CPG, trial 1's best gait known on this body in any parameter space (a
+#: sine commanded above the 15 V clip), so its 90 % mark is stricter than the thesis CPG's.
+BEST_KNOWN = {"thesis-trial1": reference_data.reward("thesis-trial1", "thesis"),
+              "wave-trial1": reference_data.reward("thesis-trial1"),
+              "thesis-trial2": reference_data.reward("thesis-trial2", "thesis")}
 
 
 def run_curve(preset: str, sets: list[str], seed: int, budget: int, noise: float = 0.0, ref: float = 1.0,

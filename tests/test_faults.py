@@ -49,7 +49,7 @@ def test_a_changed_setting_of_a_previous_release_run_is_refused(tmp_path, capsys
     cfg = tomllib.loads((d / "config.toml").read_text())
     cfg["optimizer"]["alpha_mu"] = 0.31
     (d / "config.toml").write_text(tomli_w.dumps(cfg))
-    assert main(["train", "--resume", str(d), "--episodes", "3", "--quiet"]) == 2
+    assert main(["train", "--resume", str(d), "--episodes", "3"]) == 2
     err = capsys.readouterr().err
     assert "written by another configuration than config.toml" in err and err.count("\n") == 1
 
@@ -68,9 +68,9 @@ def test_a_changed_setting_is_named_and_a_new_default_is_not_a_change(tmp_path, 
     cfg = tomllib.loads((d / "config.toml").read_text())
     cfg["optimizer"]["alpha_sigma"] = 0.123
     (d / "config.toml").write_text(tomli_w.dumps(cfg))
-    assert main(["train", "--resume", str(d), "--episodes", "3", "--quiet"]) == 2
+    assert main(["train", "--resume", str(d), "--episodes", "3"]) == 2
     err = capsys.readouterr().err
-    assert "optimizer.alpha_sigma is 0.123 now" in err and err.count("\n") == 1, err
+    assert "optimizer.alpha_sigma is 0.123 now" in err and err.count("\n") == 1, err  # before any other output
     cfg["optimizer"]["alpha_sigma"] = ck["identity"]["optimizer"]["alpha_sigma"]
     (d / "config.toml").write_text(tomli_w.dumps(cfg))
     assert main(["train", "--resume", str(d), "--episodes", "2", "--quiet"]) == 0  # finishes: form_drag is no change

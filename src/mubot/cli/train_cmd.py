@@ -71,17 +71,18 @@ def run(args: argparse.Namespace) -> int:
             raise ConfigError("--resume: continues a run as configured; give only --episodes (and --json/--quiet)")
         run_dir = check_run_dir(args.resume, require=("config.toml",))
         writable_dir(run_dir, "--resume", empty=False)
-        data = tomllib.loads((run_dir / "config.toml").read_text(encoding="utf-8"))
-        if args.episodes is not None:
-            data["episodes"] = args.episodes
+        written = tomllib.loads((run_dir / "config.toml").read_text(encoding="utf-8"))
+        data = {**written, **({"episodes": args.episodes} if args.episodes is not None else {})}
         cfg = resolve(data)
         done = 0
         if (run_dir / "checkpoint.json").is_file():
+            from ..train.identity import check_identity
             from ..train.runfiles import checked_checkpoint, checked_state
             from ..train.rundir import read_json, read_metrics
 
             where = f"{run_dir}/checkpoint.json"
             ck = checked_checkpoint(read_json(run_dir / "checkpoint.json"), where, cfg.space.dim)
+            check_identity(ck, cfg, where, written=written)  # a changed setting refused before any output
             checked_state(cfg, ck, where)
             done = ck["episodes_done"]
             read_metrics(run_dir)  # an empty or damaged log refused before any output

@@ -147,6 +147,7 @@ def test_learn_status_reports_the_model_and_the_stopping_rule(tmp_path, capsys):
         err = capsys.readouterr().err.strip()
         assert message in err and "\n" not in err
     assert not (tmp_path / "x").exists()
+    assert main(["learn", "status", str(tmp_path / "nope")]) == 2 and not (tmp_path / "nope").exists()
 
 
 def test_until_share_needs_a_model(tmp_path, capsys):

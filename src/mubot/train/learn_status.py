@@ -24,7 +24,7 @@ def learn_status(run_dir: str | Path, until_share: float | None = None) -> dict[
     d = Path(run_dir)
     if until_share is not None:
         until_share = check_number(until_share, "--until-share", minimum=0.0, strict_min=True, maximum=1.0)
-    with RunLock(d):
+    with RunLock(d, create=False):  # a missing run directory is refused, not made
         run = _load(d)
     cfg, opt, state, ck, done = run.cfg, run.opt, run.state, run.ck, run.done
     told = sum(r is not None for r in run.pending["rewards"]) if run.pending else 0

@@ -4,7 +4,12 @@
    the run of |φ − φ_fine|, % of the ±9.7° limit) and the head's lateral speed (max error, % of its
    largest value) — at each step against the same rollout at a 10× finer step, for three sine
    gaits and the Table 4-1 CPG on the three robots.
-2. The joint angles against the event-driven reference (``mubot.physics.reference``: SciPy's
+2. Learned gaits from rest and every optional term (mean speed against the same rollout at
+   0.125 ms): the learned wave CPG of ``tests/data/wave-trial1-seed41.toml`` (a clipped start-up
+   spike, many joints on their stops at once), a sine commanded above the clip, and the
+   modelling table's two gaits with compliant stops, joint springs and dampers and form drag all
+   on, and with compliant stops alone (chaotic: marked).
+3. The joint angles against the event-driven reference (``mubot.physics.reference``: SciPy's
    DOP853 between exactly located events, no shared code with the time loop) over 0–2 s, for
    the CLI's default gait (~50 stop events a second) and a closed-loop CPG gait (Table 4-1,
    per-module, joint-angle feedback gain 20), with the observed order.
@@ -19,11 +24,12 @@ from __future__ import annotations
 
 import time
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 
 from mubot.cpg import ParameterSpace, analyze, cpg_controller_from_spec, cpg_rollout, load_cpg
-from mubot.physics import build_model
+from mubot.physics import Fluid, build_model
 from mubot.physics.reference import CPGArrays, Reference, sine_voltage
 from mubot.robot import load_robot
 from mubot.sim import SimConfig, simulate, sine
@@ -104,6 +110,33 @@ def _against_reference(duration: float) -> list[dict]:
     return rows
 
 
+DATA = Path(__file__).resolve().parents[1] / "tests" / "data"
+FINEST = 1.25e-4
+
+
+def _optional_cases():
+    """(label, robot, fluid, controller) of part 2."""
+    base = load_robot("mubot-5")
+    seed41, _ = cpg_controller_from_spec(DATA / "wave-trial1-seed41.toml", base.n_joints)
+    fast = sine(np.array([10.0, 15.0]), np.array([3.0, 8.75]), np.array([0.8, 1.31]))
+    allon = base.with_joints(stops="compliant", damping=1e-4, stiffness=0.01)
+    return [("learned wave CPG (wave-trial1 seed 41)", base, Fluid(), seed41),
+            ("sine commanded at 22 V, 10 Hz, 1.35 rad", base, Fluid(), sine(22.0, 10.0, 1.35)),
+            ("all optional terms: sine 10 V 3 Hz / 15 V 8.75 Hz", allon, replace(Fluid(), form_drag=True), fast),
+            ("compliant stops alone: the same two sines", base.with_joints(stops="compliant"), Fluid(), fast)]
+
+
+def _optional(quick: bool) -> list[dict]:
+    rows = []
+    for label, robot, fluid, ctrl in _optional_cases()[: 2 if quick else None]:
+        def speed(dt):
+            rec = simulate(robot, ctrl, SimConfig(duration=11.0, dt=dt, record_rate=50.0), fluid=fluid, record="minimal")
+            return rec.metrics((8.0, 11.0))["mean_forward_speed_m_s"]
+        ref = speed(FINEST)
+        rows.append(dict(label=label, ref=ref, errors=[np.abs(speed(dt) / ref - 1) for dt in STEPS]))
+    return rows
+
+
 def run(quick: bool = False) -> list[dict]:
     rows = []
     for name in ROBOTS[:1] if quick else ROBOTS:
@@ -118,7 +151,8 @@ def run(quick: bool = False) -> list[dict]:
             per = _periodicity(fine, robot)
             rows.append(dict(robot=name, dt_ms=dt * 1e3, speeds=v, ref=ref, rel_err=np.abs(v / ref - 1), wall_s=wall,
                              periodic=per < 1e-2, aperiodicity=per, phi_err=e_phi, vy_err=e_vy))
-    return [{"kind": "steps", "rows": rows}, {"kind": "reference", "rows": [] if quick else _against_reference(2.0)}]
+    return [{"kind": "steps", "rows": rows}, {"kind": "reference", "rows": [] if quick else _against_reference(2.0)},
+            {"kind": "optional", "rows": _optional(quick)}]
 
 
 def table(result: list[dict]) -> str:
@@ -152,4 +186,13 @@ def table(result: list[dict]) -> str:
             order = np.log(r["errors"][1] / r["errors"][2]) / np.log(2.0)
             out.append(f"{r['label']:<52} " + " ".join(f"{x:9.2e}%" for x in e) + f" {order:>6.1f} {r['events']:>7}")
         out.append("(max |φ − φ_ref| over 0–2 s, % of the joint limit; order between 2 and 1 ms)")
+    out.append("")
+    out.append(f"{'mubot-5, mean speed over 8–11 s from rest':<52} " + " ".join(f"{f'{dt * 1e3:g} ms':>10}" for dt in STEPS)
+               + f" {'0.125 ms':>18}")
+    for r in result[2]["rows"]:
+        for i, ref in enumerate(r["ref"]):
+            cells = " ".join(f"{100 * e[i]:9.3f}%" for e in r["errors"])
+            out.append(f"{(r['label'] if i == 0 else ''):<52} {cells} {ref:>14.4f} m/s")
+    out.append("(error of the mean speed against the same rollout at 0.125 ms; the compliant-stops-alone gaits are")
+    out.append(" chaotic: starts 1e-14 apart part within seconds, so their error is their spread, not a step error)")
     return "\n".join(out)

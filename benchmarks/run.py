@@ -11,7 +11,9 @@ perf (the performance table of docs/results.md: trial 1 warm and cold, against M
 sample-efficiency (BO against CMA-ES, PGPE and random at a physical robot's budget, with noise),
 warm-start (rollouts a simulated optimum saves on a mis-modelled stand-in robot), tracking
 (mubot track on synthetic tank videos against the simulator's own trajectory),
-references (each task's best known gait in each parameter space, written to benchmarks/references.json). No NAME: the suites of minutes; ``all``: every one.
+references (each task's best known gait in each parameter space, written to benchmarks/references.json),
+seeds (8 seeds of every training preset: median, IQR, worst, each run verified at a quarter of the
+step). No NAME: the suites of minutes; ``all``: every one.
 Timings are wall-clock on this machine; compare ratios within one run.
 """
 
@@ -43,6 +45,7 @@ SUITES = {
     "warm-start": "bench_warm_start",
     "tracking": "bench_tracking",
     "references": "references",
+    "seeds": "bench_seeds",
 }
 #: what a plain ``run.py`` runs: the suites of minutes (gaits and optimizers train for hours)
 DEFAULT = ("sim", "convergence", "phase", "train", "env", "modelling", "turning")

@@ -13,6 +13,7 @@ warm-start (rollouts a simulated optimum saves on a mis-modelled stand-in robot)
 (mubot track on synthetic tank videos against the simulator's own trajectory),
 references (each task's best known gait in each parameter space, written to benchmarks/references.json),
 seeds (8 seeds of every training preset: median, IQR, worst, each run verified at a quarter of the
+step), thesis (what moves the Table 4-1 speed: the 20 Hz hold, the body values, the stop model, the time
 step). No NAME: the suites of minutes; ``all``: every one.
 Timings are wall-clock on this machine; compare ratios within one run.
 """
@@ -46,6 +47,7 @@ SUITES = {
     "tracking": "bench_tracking",
     "references": "references",
     "seeds": "bench_seeds",
+    "thesis": "thesis_numbers",
 }
 #: what a plain ``run.py`` runs: the suites of minutes (gaits and optimizers train for hours)
 DEFAULT = ("sim", "convergence", "phase", "train", "env", "modelling", "turning")

@@ -116,3 +116,97 @@ def test_example_file_matches_its_generator(tmp_path):
     mm.main(str(out))
     assert out.read_text() == (EXAMPLES / "measurements.csv").read_text()
     assert np.isfinite([float(x) for x in out.read_text().split()[-1].split(",")[-3:]]).all()
+
+
+def _write(path: Path, text: str) -> Path:
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def test_precomputed_cpg_rows_are_simulated_as_mubot_simulate_does(tmp_path, capsys):
+    """A cpg row with mode = precomputed is the thesis's 20 Hz table: the fit's simulated speed is
+    `mubot simulate --cpg … --mode precomputed`'s, bit for bit; in-loop, another speed."""
+    f = _write(tmp_path / "m.csv", "command,mode,duration_s,speed_m_s\ncpg thesis-table-4-1,precomputed,4,0.02\n"
+                                   "cpg thesis-table-4-1,,4,0.02\n")
+    rows = read_measurements(f)
+    assert [(m.mode, m.control_rate) for m in rows] == [("precomputed", 20.0), ("in-loop", 20.0)]
+    from mubot.calibrate.fit import _groups, _predict
+    from mubot.physics.fluid import Fluid
+
+    robot = load_robot("mubot-5")
+    pred = _predict([robot], Fluid(), rows, _groups(rows, 4, 2e-3), 2e-3)[0]
+    for mode, p in zip(("precomputed", "in-loop"), pred):
+        assert main(["simulate", "--cpg", "thesis-table-4-1", "--mode", mode, "--duration", "4", "--json"]) == 0
+        assert p["speed_m_s"] == json.loads(capsys.readouterr().out)["mean_forward_speed_m_s"]
+    assert pred[0]["speed_m_s"] != pred[1]["speed_m_s"]
+
+
+def test_priors_hold_what_the_gaits_cannot_identify(tmp_path):
+    """Gaits of a mubot-5 with c_d 2.4 (no noise): c_m with a sharp prior at its true value stays
+    there, the posterior no wider than the prior, while c_d is fitted to the gaits; a prior on a
+    parameter not fitted is not used (no residual, no degree of freedom)."""
+    from mubot.calibrate.fit import apply_parameters
+    from mubot.sim import SimConfig, simulate, sine
+
+    gaits = [(6.0, 3.0, 0.8), (10.0, 5.0, 1.3), (15.0, 3.0, 0.8)]
+    a, f, lag = (np.array(x) for x in zip(*gaits))
+    rec = simulate(apply_parameters(load_robot("mubot-5"), {"c_d": 2.4}), sine(a, f, lag), SimConfig(duration=4.0))
+    v = rec.metrics((1.0, 4.0))["mean_forward_speed_m_s"]
+    lines = [f"sine {A:g} {F:g} {L:g},4,{float(s)!r},," for (A, F, L), s in zip(gaits, v)]
+    text = "\n".join(["command,duration_s,speed_m_s,value,value_sd", *lines, "prior c_m,,,1.0,0.01", "prior c_f,,,0.02,0.001"])
+    res = calibrate(read_measurements(_write(tmp_path / "p.csv", text + "\n")), ["c_d", "c_m"], load_robot("mubot-5"))
+    assert res.dof == 3 + 1 - 2  # 3 speeds and the c_m prior; the c_f prior unused
+    assert abs(res.values["c_m"] - 1.0) < 0.02 and res.lower95["c_d"] < 2.4 < res.upper95["c_d"]
+    assert res.upper95["c_m"] - res.lower95["c_m"] <= 2 * 1.96 * 0.01 * 1.05
+    assert res.rows[-1]["command"] == "prior c_m" and res.rows[-1]["value"]["simulated"] == res.values["c_m"]
+    # one parameter (pycma needs two: a scan) with its prior: the fit stays inside the prior's box
+    one = calibrate(read_measurements(_write(tmp_path / "o.csv", text.replace("prior c_f", "prior c_d") + "\n")), ["c_d"],
+                    load_robot("mubot-5"))
+    assert 0.02 - 4 * 0.001 < one.values["c_d"] < 0.02 + 4 * 0.001 and one.dof == 3
+
+
+@pytest.mark.parametrize("text, message", [
+    ("command,speed_m_s,value,value_sd\nprior c_d,,1.0,\nsine 1 2 3,0.1,,\n", "value_sd: missing"),
+    ("command,speed_m_s,value,value_sd\nprior c_d,0.1,1.0,0.1\nsine 1 2 3,0.1,,\n", "speed_m_s: a prior row gives only value"),
+    ("command,speed_m_s,value,value_sd\nprior c_d,,1.0,0\nsine 1 2 3,0.1,,\n", "value_sd: must be > 0"),
+    ("command,speed_m_s,value,value_sd\nprior c_d,,1.0,0.1\n", "no measurement rows"),
+    ("command,speed_m_s,value\nsine 1 2 3,0.1,2\n", "value: only for prior rows"),
+    ("command,mode,speed_m_s\nsine 1 2 3,precomputed,0.1\n", "mode: only for cpg rows"),
+    ("command,mode,speed_m_s\ncpg thesis-table-4-1,ahead,0.1\n", "mode: expected one of in-loop, precomputed"),
+    ("command,mode,control_rate_hz,speed_m_s\ncpg thesis-table-4-1,precomputed,0,0.1\n", "control_rate_hz: must be > 0"),
+])
+def test_bad_prior_and_mode_columns_get_one_line_errors(tmp_path, text, message):
+    with pytest.raises(ConfigError, match=message):
+        read_measurements(_write(tmp_path / "m.csv", text))
+
+
+def test_priors_name_known_parameters_once(tmp_path):
+    rows = read_measurements(_write(tmp_path / "m.csv", "command,speed_m_s,value,value_sd\nsine 3 1.5 0.8,0.08,,\n"
+                                                        "sine 6 3 0.8,0.12,,\nprior c_x,,1.0,0.1\n"))
+    with pytest.raises(ConfigError, match="prior 'c_x': unknown parameter"):
+        calibrate(rows, ["c_d"], load_robot("mubot-5"))
+    rows = read_measurements(_write(tmp_path / "m.csv", "command,speed_m_s,value,value_sd\nsine 3 1.5 0.8,0.08,,\n"
+                                                        "prior c_d,,1.0,0.1\nprior c_d,,2.0,0.1\n"))
+    with pytest.raises(ConfigError, match="prior 'c_d': given twice"):
+        calibrate(rows, ["c_d"], load_robot("mubot-5"))
+
+
+def test_body_parameters_are_fitted_and_written(tmp_path, capsys):
+    """width and depth of the section: the fit writes them into [body] (the mass follows the
+    section, neutrally buoyant), and a profile body is refused."""
+    from mubot.calibrate.fit import apply_parameters
+
+    r = apply_parameters(load_robot("mubot-5"), {"width": 0.03, "depth": 0.02, "segment_mass": 0.05})
+    assert all(s.width == (0.03, 0.03) and s.depth == (0.02, 0.02) and s.mass == 0.05 for s in r.segments)
+    assert r.mass() == pytest.approx(0.25)
+    with pytest.raises(ConfigError, match="width needs a body of one uniform section"):
+        calibrate(read_measurements(EXAMPLES / "measurements.csv"), ["width"], load_robot("eel-tapered"))
+    out = tmp_path / "r.toml"
+    f = _write(tmp_path / "m.csv", "command,duration_s,speed_m_s,value,value_sd\nsine 10 3 0.8,4,0.12,,\nprior width,,,0.022,0.003\n"
+                                   "prior depth,,,0.03,0.005\n")
+    assert main(["calibrate", str(f), "--fit", "width,depth", "--out", str(out), "--json"]) == 0
+    s = json.loads(capsys.readouterr().out)
+    robot = load_robot(str(out))
+    assert robot.segments[2].width[0] == pytest.approx(s["parameters"]["width"]["value"])
+    assert robot.segments[2].depth[1] == pytest.approx(s["parameters"]["depth"]["value"])
+    assert s["priors"] == 2 and s["dof"] == 1

@@ -13,7 +13,8 @@ def register(p: argparse.ArgumentParser) -> None:
     p.add_argument("measurements", metavar="MEASUREMENTS.csv",
                    help="one row per measured gait: command, duration_s, window_s, speed_m_s, … (see examples/measurements.csv)")
     p.add_argument("--fit", required=True, metavar="P1,P2,…",
-                   help="parameters to fit: c_d, c_f, c_m, form_drag, joint_damping, joint_stiffness, stop_stiffness")
+                   help="parameters to fit: c_d, c_f, c_m, form_drag, joint_damping, joint_stiffness, stop_stiffness, stop_damping, "
+                        "width, depth, segment_mass")
     p.add_argument("--robot", default="mubot-5", help="robot preset or TOML file to start from (default mubot-5)")
     p.add_argument("--out", metavar="ROBOT.toml", help="write the calibrated robot description here")
     p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -31,14 +32,24 @@ def _robot_toml(spec: str, result, source: str) -> str:
     table = tomllib.loads(PRESETS.source_text(spec))
     hydro = dict(table.get("hydrodynamics", {}))
     joints = dict(table.get("joints", {}))
-    keys = {"damping": "damping_nms_per_rad", "stiffness": "stiffness_nm_per_rad", "stop_stiffness": "stop_stiffness_nm_per_rad"}
+    body = dict(table.get("body", {}))
+    keys = {"damping": "damping_nms_per_rad", "stiffness": "stiffness_nm_per_rad", "stop_stiffness": "stop_stiffness_nm_per_rad",
+            "stop_damping": "stop_damping_nms_per_rad"}
     for name, value in result.values.items():
         if FITTABLE[name][2] == "hydrodynamics":
             hydro[name] = value
+        elif name in ("width", "depth"):
+            body[f"{name}_m"] = value
+        elif name == "segment_mass":
+            segs = {s["index"]: dict(s) for s in table.get("segment", [])}
+            for i in range(int(body.get("segments", result.robot.n_segments))):
+                segs.setdefault(i, {"index": i})["mass_kg"] = value
+            table["segment"] = [segs[i] for i in sorted(segs)]
         else:
             joints[keys[_JOINT_FIELD[name]]] = value
     table["hydrodynamics"] = hydro
     table["joints"] = joints
+    table["body"] = body
     table["name"] = f"{table.get('name', Path(spec).stem)}-calibrated"
     table["description"] = f"{table.get('description', '')} — calibrated to {source} by mubot calibrate".strip(" —")
     head = "".join(f"# {n} = {result.values[n]:.6g}  (95 %: {result.lower95[n]:.6g} … {result.upper95[n]:.6g})\n"
@@ -55,7 +66,8 @@ def run(args: argparse.Namespace) -> int:
     robot = load_robot(args.robot)
     rows = read_measurements(args.measurements)
     res = calibrate(rows, fit, robot, progress=Bar("mubot calibrate", not args.json, " batches"))
-    summary = {"robot": robot.name, "measurements": str(args.measurements), "rows": len(rows), **res.to_dict()}
+    summary = {"robot": robot.name, "measurements": str(args.measurements), "rows": len(rows),
+               "priors": sum(m.kind == "prior" for m in rows), **res.to_dict()}
     if out is not None:
         from ..train.rundir import write_atomic
 
@@ -64,8 +76,9 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         emit(summary, True)
         return 0
-    print(f"mubot calibrate: {robot.name}, {len(rows)} gaits, {res.evaluations} evaluations, {res.wall_s:.1f} s, "
-          f"chi2 {res.chi2:.3g} on {res.dof} degrees of freedom")
+    n_priors = sum(m.kind == "prior" for m in rows)
+    print(f"mubot calibrate: {robot.name}, {len(rows) - n_priors} gaits, {n_priors} priors, {res.evaluations} evaluations, "
+          f"{res.wall_s:.1f} s, chi2 {res.chi2:.3g} on {res.dof} degrees of freedom")
     for n in res.names:
         print(f"  {n:<16} {res.values[n]:.6g}  (95 %: {res.lower95[n]:.6g} … {res.upper95[n]:.6g})  start {res.start[n]:.6g}")
     print("  residuals (simulated − measured)/σ:")

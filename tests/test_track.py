@@ -143,6 +143,16 @@ def test_measurements_rows_are_what_mubot_calibrate_reads(video, tmp_path, capsy
     assert len(rows) == 2 and rows[0].kind == "cpg" and rows[0].args == ("wave",)
     assert rows[0].duration == pytest.approx(DURATION) and rows[0].window == pytest.approx((1.0, DURATION))
     assert rows[1].values["speed_m_s"] == pytest.approx(truth["mean_forward_speed_m_s"], rel=0.02)
+    shutil.copy(path, tmp_path / "b.mp4")
+    for suffix in (".calibration.toml", ".background.png"):
+        shutil.copy(path.with_name(path.stem + suffix), tmp_path / ("b" + suffix))
+    assert main(["track", str(path), "b.mp4", "--measurements", "data/m.csv", "--gait", "sine 10 3 0.8",
+                 "--gait", "cpg wave", "--json"]) == 0  # several videos, one gait each
+    out = json.loads(capsys.readouterr().out)
+    assert [r["video"] for r in out["tracks"]] == [str(path), "b.mp4"] and (tmp_path / "b.track.csv").is_file()
+    rows = read_measurements(tmp_path / "data" / "m.csv")
+    assert [r.kind for r in rows] == ["cpg", "cpg", "sine", "cpg"] and rows[2].args == (10.0, 3.0, 0.8)
+    assert rows[3].values["speed_m_s"] == pytest.approx(out["tracks"][1]["mean_forward_speed_m_s"], rel=1e-5)
 
 
 # --- bad input: one line, exit 2, nothing written, nothing told

@@ -4,6 +4,10 @@ camera (``--calibrate IMAGE``), tell the result to a run (``--tell``), add a mea
 from __future__ import annotations
 
 import argparse
+import contextlib
+import copy
+import io
+import json
 from pathlib import Path
 
 from ..errors import ConfigError, check_number
@@ -11,7 +15,8 @@ from .common import emit, parse_floats, writable_file
 
 
 def register(p: argparse.ArgumentParser) -> None:
-    p.add_argument("video", nargs="?", metavar="VIDEO", help="a top-view video of the tank (anything OpenCV reads)")
+    p.add_argument("video", nargs="*", metavar="VIDEO", help="a top-view video of the tank (anything OpenCV reads); "
+                   "several with --measurements, one --gait each")
     p.add_argument("--calibrate", metavar="IMAGE", help="make a calibration from an image (or a video's first frame) and "
                    "write it to --calibration, with --points and --distance, --corners and --tank, or --checkerboard")
     p.add_argument("--points", metavar="U1,V1,U2,V2", help="with --calibrate: two pixels a known --distance apart (a square camera)")
@@ -26,14 +31,15 @@ def register(p: argparse.ArgumentParser) -> None:
     p.add_argument("--marker", metavar="HEAD[,TAIL]", help="follow coloured markers (red, orange, yellow, green, cyan, blue, "
                    "magenta); default: the body alone, by background subtraction")
     p.add_argument("--window", metavar="T0,T1", help="the metrics' window in s, from the end when both <= 0 (default -3,0: the final 3 s)")
-    p.add_argument("--out", default="track.csv", metavar="FILE.csv", help="the track, a row a frame (default track.csv)")
+    p.add_argument("--out", metavar="FILE.csv", help="the track, a row a frame (default track.csv; with several VIDEOs "
+                   "STEM.track.csv beside each)")
     p.add_argument("--midline", action="store_true", help="add the body's midline points to --out")
     p.add_argument("--tell", metavar="RUN", help="tell the reward of the run's own definition to this mubot learn run")
     p.add_argument("--id", help="with --tell: the asked set (default: the oldest waiting)")
     p.add_argument("--power", type=float, metavar="W", help="with --tell: the measured mean power per actuator (W), "
                    "for rewards with power terms")
     p.add_argument("--measurements", metavar="OUT.csv", help="append the run's row to a measurements file of mubot calibrate")
-    p.add_argument("--gait", metavar="COMMAND", help="with --measurements: what drove the robot ('sine A F LAG', "
+    p.add_argument("--gait", metavar="COMMAND", action="append", help="with --measurements: what drove the robot ('sine A F LAG', "
                    "'voltages FILE.csv', 'cpg PRESET_OR_TOML')")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--quiet", action="store_true", help="no progress output on stderr")
@@ -150,15 +156,53 @@ def _need_opencv() -> None:
 
 def run(args: argparse.Namespace) -> int:
     _need_opencv()
+    if args.calibrate:
+        return _calibrate(args)
+    videos, gaits = list(args.video or []), list(args.gait or [])
+    if len(videos) > 1:
+        return _several(args, videos, gaits)
+    if len(gaits) > 1:
+        raise ConfigError(f"--gait: one per VIDEO, got {len(gaits)} for {len(videos)}")
+    args.video, args.gait, args.out = (videos or [None])[0], (gaits or [None])[0], args.out or "track.csv"
+    return _one(args, _inputs(args))
+
+
+def _several(args: argparse.Namespace, videos: list[str], gaits: list[str]) -> int:
+    """Several videos into one measurements file: every input checked before the first is tracked."""
+    if not args.measurements or len(gaits) != len(videos):
+        raise ConfigError(f"VIDEO: {len(videos)} videos need --measurements and one --gait each (got {len(gaits)})")
+    for opt in ("tell", "out"):
+        if getattr(args, opt) is not None:
+            raise ConfigError(f"--{opt}: with one VIDEO only (several write STEM.track.csv beside each)")
+    jobs = []
+    for v, g in zip(videos, gaits):
+        ns = copy.copy(args)
+        ns.video, ns.gait, ns.json, ns.quiet = v, g, True, True
+        ns.out = str(Path(v).with_name(f"{Path(v).stem}.track.csv"))
+        jobs.append((ns, _inputs(ns)))
+    results = []
+    for ns, prepared in jobs:
+        with contextlib.redirect_stdout(io.StringIO()) as out:
+            _one(ns, prepared)
+        results.append(json.loads(out.getvalue()))
+    res = {"measurements": str(args.measurements), "tracks": results}
+    if args.json:
+        emit(res, True)
+    else:
+        for r in results:
+            print(f"mubot track: {r['video']}: {r['mean_forward_speed_m_s']:.4g} m/s -> {args.measurements}, {r['out']}")
+    return 0
+
+
+def _one(args: argparse.Namespace, prepared) -> int:
+    """One video: track, summary, and what was asked of it (tell, a measurements row, track.csv)."""
     from ..track.io import append_measurement, gait_command, write_track_csv
     from ..track.metrics import SUMMARY_KEYS, summary
     from ..track.reward import external_run_config
     from ..track.tracker import track_video
     from .progress import Bar
 
-    if args.calibrate:
-        return _calibrate(args)
-    info, cal, marker, window, background = _inputs(args)
+    info, cal, marker, window, background = prepared
     cfg = external_run_config(args.tell, args.power) if args.tell else None
     if cfg is not None and abs(info.duration - cfg.sim.duration) > 1.5 / info.fps:
         raise ConfigError(f"VIDEO: {info.duration:.3f} s long, the run's rollouts last {cfg.sim.duration:g} s; trim the "

@@ -161,8 +161,9 @@ def test_until_share_needs_a_model(tmp_path, capsys):
 
 
 def test_replicates_re_measure_the_incumbent_and_are_told_as_such(tmp_path, capsys):
-    """optimizer.replicates = 1: after the design each batch ends with the incumbent again (ask
-    says so, tell records it), and once a point is measured twice the answer is a re-measured one."""
+    """optimizer.replicates = 1: after the design each batch ends with the observed point of highest
+    posterior mean again (ask says so, tell records it); the answer is a re-measured point, and not
+    always the same one (the replicate follows the model, not the answer)."""
     d = tmp_path / "robot"
     sets = ["--set", "optimizer.name=bo", "--set", "optimizer.rollouts=3", "--set", "optimizer.initial=3",
             "--set", "optimizer.replicates=1", "--set", "sim.duration_s=4.0"]
@@ -177,10 +178,8 @@ def test_replicates_re_measure_the_incumbent_and_are_told_as_such(tmp_path, caps
         assert t["replicate"] == a["replicate"]
         flags.append(a["replicate"])
         told.append(a["parameters"])
-        if t["stepped"] and len(told) < 9:
-            incumbent = t["mean"]
     assert flags == [False, False, False, False, False, True, False, False, True]  # the design first, then one a batch
-    assert told[5] == incumbent  # the set re-measured is the incumbent after episode 1
+    assert told[5] in told[:3]  # the set re-measured is one told before (the one of highest posterior mean)
     cfg = resolve(load_train_config(str(d / "config.toml")))
     opt = cfg.make_optimizer()
     st = opt.state_from_dict(json.loads((d / "checkpoint.json").read_text())["state"])

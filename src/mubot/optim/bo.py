@@ -132,7 +132,8 @@ class BOState:
     y: np.ndarray  # their rewards (n,)
     fit_seed: int = 0  # seeds the next fit's likelihood restarts (drawn at each ask)
     theta: np.ndarray | None = None  # fitted kernel hyper-parameters (log), None before the first fit
-    incumbent: int = -1  # index into X of the highest posterior mean; -1 before any data
+    incumbent: int = -1  # index into X of the answer (below); -1 before any data
+    leader: int = -1  # index into X of the highest posterior mean: what a replicate re-measures
     tr: tuple[float, ...] | None = None  # trust region: (side length (unit cube), successes, failures, best reward)
 
 
@@ -190,8 +191,8 @@ class BayesOpt:
 
     def ask(self, state: BOState, key: np.random.Generator) -> tuple[np.ndarray, BOState]:
         """The next design points, then the acquisition's maximisers (drawing from ``key``);
-        once the design is spent, ``replicates`` of them are the incumbent again (last in the
-        batch, exactly :meth:`mean`): a re-measurement, budget counted."""
+        once the design is spent, ``replicates`` of them re-measure the observed point of highest
+        posterior mean (last in the batch): budget counted; the answer is the best re-measured point."""
         q = self.popsize
         take = state.design[:q]
         k = self.config.replicates if take.shape[0] == 0 and state.incumbent >= 0 else 0
@@ -203,7 +204,7 @@ class BayesOpt:
         if first:  # the start itself, not its round trip through the unit cube (an ulp off on log axes)
             theta[0] = self._mu0
         if k:
-            theta = np.vstack([theta, np.tile(self.mean(state), (k, 1))])
+            theta = np.vstack([theta, np.tile(self._point(state, state.leader), (k, 1))])
         return theta, replace(state, design=state.design[take.shape[0]:], fit_seed=int(key.integers(2**31 - 1)))
 
     def tell(self, state: BOState, x: np.ndarray, f: np.ndarray) -> BOState:
@@ -214,9 +215,10 @@ class BayesOpt:
         new = replace(state, X=X, y=y, theta=gp.kernel_.theta.copy())
         mu = self._posterior(new).mean(X)
         measured = _measured_twice(X) if self.config.replicates else np.zeros(len(X), dtype=bool)
+        leader = int(np.argmax(mu))
         if measured.any():  # the answer: the re-measured point of highest posterior mean
             mu = np.where(measured, mu, -np.inf)
-        new = replace(new, incumbent=int(np.argmax(mu)))
+        new = replace(new, incumbent=int(np.argmax(mu)), leader=leader)
         if self.config.trust_region and new.design.shape[0] == 0:
             new = replace(new, tr=self._update_region(state.tr, float(r.max()), float(state.y.max()) if state.y.size else -np.inf))
         return new
@@ -238,6 +240,17 @@ class BayesOpt:
         best, inc = offset + scale * float(m_all.max()), offset + scale * float(m[0])
         return {"incumbent_mean": inc, "incumbent_std": float(sd[0]) * scale, "predicted_optimum": best,
                 "share": inc / best if best > 0 else math.nan, "expected_improvement": ei}
+
+    def replicated(self, state: BOState, x: np.ndarray) -> list[bool]:
+        """Which rows of a batch ``x`` asked at ``state`` re-measure an observed point."""
+        U = self._to_u(np.asarray(x, dtype=float))
+        return [bool(np.any(np.all(np.abs(state.X - u) <= 1e-9, axis=1))) for u in U]
+
+    def _point(self, state: BOState, i: int) -> np.ndarray:
+        """Observed point ``i`` in parameter units (the start exactly, not its round trip)."""
+        if i < 0 or (i == 0 and self.config.include_mean):
+            return self._mu0.copy()
+        return self._to_theta(state.X[i])
 
     def noise_var(self, state: BOState) -> float:
         """The fitted white-noise variance (standardised reward units²; NaN before a fit)."""
@@ -263,9 +276,7 @@ class BayesOpt:
 
     def mean(self, state: BOState) -> np.ndarray:
         """The incumbent (the observed point of highest posterior mean; mean0 before any data)."""
-        if state.incumbent < 0 or (state.incumbent == 0 and self.config.include_mean):
-            return self._mu0.copy()  # X[0] is the start: exact, not its round trip
-        return self._to_theta(state.X[state.incumbent])
+        return self._point(state, state.incumbent)  # X[0] is the start: exact, not its round trip
 
     def std(self, state: BOState) -> np.ndarray:
         """Half a fitted length scale in parameter units: half the extent of the incumbent ± half a
@@ -283,7 +294,7 @@ class BayesOpt:
             return None if a is None else a.tolist()
 
         return {"design": arr(state.design), "X": arr(state.X), "y": arr(state.y), "fit_seed": state.fit_seed, "theta": arr(state.theta),
-                "incumbent": state.incumbent, "tr": None if state.tr is None else list(state.tr)}
+                "incumbent": state.incumbent, "leader": state.leader, "tr": None if state.tr is None else list(state.tr)}
 
     def state_from_dict(self, data: dict[str, Any]) -> BOState:
         d = self._u0.size
@@ -305,7 +316,7 @@ class BayesOpt:
         # the previous release kept its stream ("rng", now the caller's key) and no fit_seed
         seed = data["fit_seed"] if "fit_seed" in data else int(np.random.Generator(np.random.PCG64(0)).integers(2**31 - 1))
         return BOState(design=arr("design", 2), X=X, y=y, fit_seed=int(seed), theta=arr("theta", 1, optional=True),
-                       incumbent=incumbent, tr=None if data.get("tr") is None else tuple(float(v) for v in data["tr"]))
+                       incumbent=incumbent, leader=int(data.get("leader", incumbent)), tr=None if data.get("tr") is None else tuple(float(v) for v in data["tr"]))
 
     # --- the surrogate
     def _kernel(self, d: int):

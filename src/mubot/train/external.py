@@ -120,7 +120,7 @@ def _new_batch(run: _Ext) -> dict:
     n = len(X)
     p = {"episode": run.done + 1, "X": np.asarray(X).tolist(), "asked": [False] * n, "rewards": [None] * n,
          "speeds": [None] * n, "powers": [None] * n, "mu": mu.tolist(), "sigma": sigma.tolist(),
-         "replicate": [run.done > 0 and bool(np.array_equal(x, mu)) for x in X],  # the incumbent again (BO's optimizer.replicates)
+         "replicate": opt.replicated(state, X) if hasattr(opt, "replicated") else [False] * n,  # BO's optimizer.replicates
          "state": opt.state_to_dict(state_next), "key": key_to_dict(run.key), "optimizer": run.cfg.optimizer_name,
          **identity_fields(run.cfg)}
     write_json(run.d / PENDING, p)

@@ -93,7 +93,7 @@ def _against_reference(duration: float) -> list[dict]:
     space, v = _closed_loop()
     g = space.network(v).to_matsuoka()
     refs = {"sine 10 V 3 Hz 0.8 rad": Reference(model, voltage=sine_voltage(10.0, 3.0, 0.8, 4)),
-            "closed-loop CPG (feedback 20)": Reference(model, cpg=CPGArrays(g.tau_r, g.tau_a, g.b, g.s, g.C, g.F, g.O, g.z0()))}
+            "closed-loop CPG (feedback 20)": Reference(model, cpg=CPGArrays(g.tau1, g.tau2, g.b, g.s, g.C, g.F, g.O, g.z0()))}
     rows = []
     for label, ref in refs.items():
         t0 = time.perf_counter()

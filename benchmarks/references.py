@@ -157,7 +157,7 @@ def _cpg_stage(space: str, task: str, quick: bool, fresh: bool, robot: str = rs.
               f"{sigma0} of the box) on preset {preset} with {' '.join('--set ' + s for s in sets)}")
     return {"candidates": top, "checked": checked, "dt_s": cfg.sim.dt, "rollouts": found["rollouts"], "search": search,
             "box": {n: [float(a), float(b)] for n, a, b in zip(sp.names, sp.lower(), sp.upper())}, "names": sp.names,
-            "lower": sp.lower().tolist(), "upper": sp.upper().tolist(), "preset": preset, "cpg": cfg.cpg.data.get("name"),
+            "lower": sp.lower().tolist(), "upper": sp.upper().tolist(), "preset": preset, "cpg": cfg.cpg.to_table().get("name"),
             "entry_gait": sp.as_dict(np.array(top[pick if pick is not None else 0]))}
 
 

@@ -32,8 +32,8 @@ def _rhs(net: MatsuokaNetwork):
     def f(t, z):
         x, xa = z[:n], z[n:]
         y = np.maximum(x, 0.0)
-        dx = (-x - net.C @ y + net.s - net.b * xa) / net.tau_r
-        dxa = (-xa + y) / net.tau_a
+        dx = (-x - net.C @ y + net.s - net.b * xa) / net.tau1
+        dxa = (-xa + y) / net.tau2
         return np.concatenate([dx, dxa])
 
     return f
@@ -243,7 +243,7 @@ def test_joint_angle_feedback_closes_the_loop():
     matsuoka.derivative(g.controller_row(), z, phi, zd)
     x, xa = z[: g.n], z[g.n :]
     y = np.maximum(x, 0)
-    ref = (-x - g.C @ y + g.s + g.F @ phi - g.b * xa) / g.tau_r
+    ref = (-x - g.C @ y + g.s + g.F @ phi - g.b * xa) / g.tau1
     np.testing.assert_allclose(zd[: g.n], ref, rtol=1e-12)
     assert g.F[0, 0] == 20.0 and g.F[1, 0] == -20.0
     space = replace(load_cpg("thesis-table-4-1").space, base=net)

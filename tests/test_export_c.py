@@ -63,7 +63,7 @@ def _trace(exe: Path, nj: int, ticks: int = TICKS, dt: float = DT, angles: np.nd
 
 def _feedback_spec(gain: float = 5.0):
     """Table 4-1's CPG with joint-angle feedback (closed loop)."""
-    return cpg_from_dict(dict(load_cpg("thesis-table-4-1").data, name="thesis-feedback", feedback_gain=gain))
+    return cpg_from_dict(dict(load_cpg("thesis-table-4-1").to_table(), name="thesis-feedback", feedback_gain=gain))
 
 
 @pytest.fixture(scope="module")
@@ -130,7 +130,7 @@ def test_closed_loop_reference_is_the_matsuoka_equations(closed_loop):
     def rhs(_t, z, p):
         x, xa = z[:n], z[n:]
         y = np.maximum(x, 0.0)
-        return np.concatenate([(-x - g.C @ y + g.s + g.F @ p - g.b * xa) / g.tau_r, (y - xa) / g.tau_a])
+        return np.concatenate([(-x - g.C @ y + g.s + g.F @ p - g.b * xa) / g.tau1, (y - xa) / g.tau2])
 
     z, Z = g.z0(), [g.z0()]
     for k in range(ticks):
@@ -187,7 +187,7 @@ def test_wave_preset_phase_bias_and_amplitude_mode(tmp_path):
 
 
 def test_actuator_limit_clips_the_output(tmp_path):
-    spec = cpg_from_dict(dict(load_cpg("thesis-table-2-2").data, name="loud", gain_v=4.0))
+    spec = cpg_from_dict(dict(load_cpg("thesis-table-2-2").to_table(), name="loud", gain_v=4.0))
     write_c(from_cpg(spec), tmp_path)
     _, V, _, _ = _trace(_build(tmp_path), 4, ticks=61)
     traj = integrate(spec.network, 3.0, dt=0.002, record_rate=1 / DT)
@@ -342,7 +342,7 @@ def test_longer_robot_and_its_joint_count(tmp_path):
     write_c(src, tmp_path)
     h = (tmp_path / "mubot_cpg.h").read_text()
     assert "#define MUBOT_CPG_JOINTS 8" in h and "#define MUBOT_CPG_NEURONS 16" in h
-    per_module = cpg_from_dict(dict(load_cpg("thesis-table-4-1").data, parameters={"b": [2.5, 2.5, 2.6, 2.5]},
+    per_module = cpg_from_dict(dict(load_cpg("thesis-table-4-1").to_table(), parameters={"b": [2.5, 2.5, 2.6, 2.5]},
                                      search={"layout": "per-module"}))
     with pytest.raises(ConfigError, match="per-module values"):
         write_c(per_module, tmp_path / "x", robot="mubot-9")

@@ -36,7 +36,7 @@ def references():
     sine_ref = Reference(model, voltage=sine_voltage(10.0, 3.0, 0.8, 4)).run(t)
     space, v = _closed_loop_space()
     g = space.network(v).to_matsuoka()
-    cpg = CPGArrays(g.tau_r, g.tau_a, g.b, g.s, g.C, g.F, g.O, g.z0())
+    cpg = CPGArrays(g.tau1, g.tau2, g.b, g.s, g.C, g.F, g.O, g.z0())
     t1 = t[: int(0.6 * RECORD) + 1]
     cpg_ref = Reference(model, cpg=cpg).run(t1)
     return {"sine": sine_ref, "cpg": cpg_ref}

@@ -164,7 +164,7 @@ def test_pgpe_presets_share_one_optimizer_and_the_thesis_budgets():
     assert t1.episodes * t1.optimizer.popsize <= th1.episodes * th1.optimizer.popsize
     assert t2.episodes * t2.optimizer.popsize <= th2.episodes * th2.optimizer.popsize
     for a, b in ((t1, th1), (t2, th2)):  # the same problem as the thesis trial: only the optimizer differs
-        assert (a.sim, a.reward, a.robot.name, a.cpg.data) == (b.sim, b.reward, b.robot.name, b.cpg.data)
+        assert (a.sim, a.reward, a.robot.name, a.cpg.to_table()) == (b.sim, b.reward, b.robot.name, b.cpg.to_table())
 
 
 def test_pgpe_preset_trains_and_resumes_bit_identically(tmp_path):

@@ -37,8 +37,8 @@ def _scipy_lags(general, z0s, T=5.0):
         z = Z.reshape(S, 2 * n)
         x, xa = z[:, :n], z[:, n:]
         y = np.maximum(x, 0.0)
-        dx = (-x - y @ general.C.T + general.s - general.b * xa) / general.tau_r
-        dxa = (-xa + y) / general.tau_a
+        dx = (-x - y @ general.C.T + general.s - general.b * xa) / general.tau1
+        dxa = (-xa + y) / general.tau2
         return np.concatenate([dx, dxa], axis=1).ravel()
 
     t = np.arange(0, T + 1e-9, 1e-3)
@@ -76,7 +76,7 @@ def test_rk4_of_the_phase_bias_network_matches_dop853():
     def f(_, z):
         x, xa = z[:n], z[n:]
         y = np.maximum(x, 0.0)
-        return np.concatenate([(-x - g.C @ y + g.s - g.b * xa) / g.tau_r, (-xa + y) / g.tau_a])
+        return np.concatenate([(-x - g.C @ y + g.s - g.b * xa) / g.tau1, (-xa + y) / g.tau2])
 
     sol = solve_ivp(f, (0, 1.0), g.z0(), method="DOP853", rtol=1e-10, atol=1e-12, max_step=1e-3, t_eval=traj.t)
     np.testing.assert_allclose(traj.z[0], sol.y.T, rtol=0, atol=1e-6)
@@ -161,7 +161,7 @@ def test_cli_cpg_reports_steady_state(capsys):
 def test_wave_space_and_bad_descriptions():
     space = load_cpg("wave").space
     assert space.names == ["b", "tau1", "tau2", "a", "w", "beta", "amplitude"]
-    base = load_cpg("wave").data
+    base = load_cpg("wave").to_table()
     from mubot.cpg import cpg_from_dict
 
     for change, message in [({"feedback_from": "tail"}, "the phase-bias coupling is a head → tail chain"),

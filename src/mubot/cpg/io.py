@@ -29,7 +29,8 @@ inhibited by neuron i − 1, neuron 1 by neuron n) or a full ``inhibition`` matr
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import copy
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -44,7 +45,7 @@ from .integration import MODES, cpg_controller, precomputed_controller
 from .network import COUPLINGS, ModularNetwork, OriginalNetwork
 from .params import ALL_PARAMETERS, DEFAULT_BOUNDS, LAYOUTS, OPTIONAL_PARAMETERS, PARAMETERS, ParameterSpace
 
-__all__ = ["CPGSpec", "PRESETS", "list_presets", "load_cpg", "cpg_from_dict", "write_cpg_toml", "cpg_controller_from_spec"]
+__all__ = ["CPGSpec", "PRESETS", "list_presets", "load_cpg", "read_cpg_table", "cpg_from_dict", "write_cpg_toml", "cpg_controller_from_spec"]
 
 PRESETS = PresetDir("mubot.cpg", "cpg")
 _MOD_KEYS = ("name", "description", "model", "modules", "coupling", "chain", "feedback_from", "gain_v",
@@ -56,47 +57,67 @@ TABLE_2_2 = {"b": 2.5, "tau1": 0.02, "tau2": 0.06, "a": 2.7, "w": 0.1, "u": 25.0
 TABLE_2_2_INITIAL = {"x": [1.0, 0.0, 0.5, 0.0], "x_adapt": [0.25, 0.0, 0.1, 0.0]}
 
 
-@dataclass
+@dataclass(frozen=True)
 class CPGSpec:
-    """A parsed CPG description: the network, and for modular ones the search space."""
+    """A parsed CPG description, immutable: the network, for modular ones the search space, and
+    the resolved table it was parsed from (:meth:`to_table`, what a file of it holds). A variant
+    (more modules) is derived from that table by :meth:`resized`, parsed once."""
 
     name: str
     model: str
     network: ModularNetwork | OriginalNetwork
-    data: dict[str, Any]  # the resolved table, as written back by write_cpg_toml
+    table: dict[str, Any] = field(repr=False)  # the resolved table; read it through to_table()
     space: ParameterSpace | None = None
     sigma: np.ndarray | None = None  # initial standard deviations in the space's layout
     description: str = ""
+
+    def to_table(self) -> dict[str, Any]:
+        """The resolved ``[cpg]`` table of this CPG (a copy: what :func:`write_cpg_toml` writes and
+        :func:`cpg_from_dict` parses back to the same CPG)."""
+        return copy.deepcopy(self.table)
 
     def resized(self, modules: int) -> "CPGSpec":
         """The same modular CPG with ``modules`` modules (one per joint of a longer robot):
         shared values kept, the initial pattern re-tiled, a tail feedback kept on the tail."""
         if self.model != "modular":
             raise ConfigError(f"cpg {self.name!r}: the original model has no joint outputs; drive the robot with a modular network")
-        net = self.network
-        assert isinstance(net, ModularNetwork)
-        if modules == net.modules:
+        if modules == self.network.modules:
             return self
-        data = dict(self.data)
-        for p, v in data.get("parameters", {}).items():
-            if isinstance(v, list):
-                raise ConfigError(f"cpg.parameters.{p}: per-module values for {net.modules} modules, the robot has {modules} joints")
-        data["modules"] = modules
-        if net.feedback_from and net.feedback_from == net.modules:
-            data["feedback_from"] = "tail"
-        return cpg_from_dict(data, source=self.name)
+        return cpg_from_dict(self.table, source=self.name, modules=modules)
+
+
+def _resized_table(data: dict[str, Any], modules: int) -> dict[str, Any]:
+    """A modular table for ``modules`` modules (see :meth:`CPGSpec.resized`)."""
+    m0 = check_int(data.get("modules", 4), "cpg.modules", minimum=1, maximum=64)
+    if modules == m0:
+        return data
+    params = data.get("parameters", {})
+    for p, v in (params.items() if isinstance(params, dict) else ()):
+        if isinstance(v, list):
+            raise ConfigError(f"cpg.parameters.{p}: per-module values for {m0} modules, the robot has {modules} joints")
+    out = dict(data)
+    out["modules"] = modules
+    fb = data.get("feedback_from", 0 if data.get("coupling", "thesis") == "phase-bias" else "tail")
+    if fb == "tail" or (not isinstance(fb, bool) and fb == m0):
+        out["feedback_from"] = "tail"
+    return out
 
 
 def list_presets() -> list[str]:
     return PRESETS.names()
 
 
-def load_cpg(spec: str | Path | CPGSpec) -> CPGSpec:
-    """A CPG from a preset name or a TOML file."""
-    if isinstance(spec, CPGSpec):
-        return spec
+def read_cpg_table(spec: str | Path) -> tuple[dict[str, Any], str]:
+    """(table, name) of a CPG preset or TOML file, not yet parsed."""
     data, source = PRESETS.read(spec)
-    return cpg_from_dict(data, source=Path(source).stem if source.endswith(".toml") else source)
+    return data, Path(source).stem if source.endswith(".toml") else source
+
+
+def load_cpg(spec: str | Path | CPGSpec, modules: int | None = None) -> CPGSpec:
+    """A CPG from a preset name or a TOML file (parsed once; with ``modules``, resized to them)."""
+    if isinstance(spec, CPGSpec):
+        return spec if modules is None else spec.resized(modules)
+    return cpg_from_dict(*read_cpg_table(spec), modules=modules)
 
 
 def _numbers(value: Any, field: str) -> float | list[float]:
@@ -219,15 +240,20 @@ def _search(data: dict[str, Any], net: ModularNetwork) -> tuple[ParameterSpace, 
     return space, sigma
 
 
-def cpg_from_dict(data: dict[str, Any], source: str = "cpg") -> CPGSpec:
-    """Parse a CPG table (schema: module docstring)."""
+def cpg_from_dict(data: dict[str, Any], source: str = "cpg", modules: int | None = None) -> CPGSpec:
+    """Parse a CPG table (schema: module docstring); with ``modules``, a modular network is parsed
+    resized to them (:meth:`CPGSpec.resized`)."""
     if not isinstance(data, dict):
         raise ConfigError("cpg: expected a table")
     model = check_choice(data.get("model", "modular"), "cpg.model", ("modular", "original"))
     name = data.get("name", source)
     desc = data.get("description", "")
     if model == "original":
+        if modules is not None:
+            raise ConfigError(f"cpg {name!r}: the original model has no joint outputs; drive the robot with a modular network")
         return CPGSpec(name, model, _original(data), dict(data), description=desc)
+    if modules is not None:
+        data = _resized_table(data, modules)
     net = _modular(data)
     space, sigma = _search(data, net)
     out = dict(data)
@@ -237,7 +263,7 @@ def cpg_from_dict(data: dict[str, Any], source: str = "cpg") -> CPGSpec:
 
 def write_cpg_toml(path: str | Path, spec: CPGSpec, **overrides: Any) -> Path:
     """Write ``spec`` (with top-level ``overrides``, e.g. learned parameters) as TOML."""
-    data = dict(spec.data)
+    data = spec.to_table()
     data.update(overrides)
     Path(path).write_text(tomli_w.dumps(plain(data)), encoding="utf-8")
     return Path(path)

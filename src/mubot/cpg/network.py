@@ -11,7 +11,7 @@
   ``antisymmetric``, neuron 1 receives +w y_out and neuron 2 −w y_out (it synchronises);
   ``phase-bias``, which locks a chosen lag: each module k−1 drives module k with a copy of its
   output delayed by the phase bias β (below).
-* :class:`MatsuokaNetwork` — τ_r ẋ = −x − C y + s + F φ − b x', τ_a ẋ' = −x' + y, V = O y: what
+* :class:`MatsuokaNetwork` — τ1 ẋ = −x − C y + s + F φ − b x', τ2 ẋ' = −x' + y, V = O y: what
   the compiled controller runs (:mod:`mubot.sim.controllers.matsuoka`).
 
 Times in seconds, inputs and states dimensionless (the output gain turns y_out into volts).
@@ -57,8 +57,8 @@ def _vec(value, n: int, field_name: str, *, positive: bool = False, nonneg: bool
 class MatsuokaNetwork:
     """General Matsuoka network (see module docstring); arrays are per neuron."""
 
-    tau_r: np.ndarray
-    tau_a: np.ndarray
+    tau1: np.ndarray
+    tau2: np.ndarray
     b: np.ndarray
     s: np.ndarray
     C: np.ndarray
@@ -69,7 +69,7 @@ class MatsuokaNetwork:
 
     @property
     def n(self) -> int:
-        return int(self.tau_r.shape[0])
+        return int(self.tau1.shape[0])
 
     @property
     def n_outputs(self) -> int:
@@ -77,7 +77,7 @@ class MatsuokaNetwork:
 
     def controller_row(self) -> np.ndarray:
         """The packed row of the compiled ``matsuoka`` controller (:mod:`mubot.sim.controllers.matsuoka`)."""
-        return matsuoka.pack(self.tau_r, self.tau_a, self.b, self.s, self.C, self.F, self.O)
+        return matsuoka.pack(self.tau1, self.tau2, self.b, self.s, self.C, self.F, self.O)
 
     def z0(self) -> np.ndarray:
         return np.concatenate([self.x0, self.xa0]).astype(float)
@@ -122,8 +122,8 @@ class OriginalNetwork:
     def to_matsuoka(self) -> MatsuokaNetwork:
         n = self.n
         return MatsuokaNetwork(
-            tau_r=np.full(n, float(self.tau_x)),
-            tau_a=np.full(n, float(self.tau)),
+            tau1=np.full(n, float(self.tau_x)),
+            tau2=np.full(n, float(self.tau)),
             b=np.full(n, float(self.b)),
             s=_vec(self.s, n, "cpg.s"),
             C=np.asarray(self.a, dtype=float),
@@ -249,16 +249,22 @@ class ModularNetwork:
         tau1, tau2, b, a, u = (_vec(getattr(self, p), self.modules, f"cpg.{p}")[0] for p in ("tau1", "tau2", "b", "a", "u"))
         x0, xa0 = self.initial_state()
         s = u * steer_factors(_vec(self.steer, self.modules, "cpg.steer")[:1])
-        return MatsuokaNetwork(tau_r=np.full(2, tau1), tau_a=np.full(2, tau2), b=np.full(2, b), s=s,
+        return MatsuokaNetwork(tau1=np.full(2, tau1), tau2=np.full(2, tau2), b=np.full(2, b), s=s,
                                C=np.array([[0.0, a], [a, 0.0]]), x0=x0[:2], xa0=xa0[:2], F=np.zeros((2, 1)),
                                O=np.array([[1.0, -1.0]]))
 
-    def to_matsuoka(self, omega: float | None = None, gains: np.ndarray | None = None) -> MatsuokaNetwork:
-        """The general form. ``omega`` (rad/s): the frequency that places the phase-bias
-        interneurons, and ``gains`` (V per unit y_out): the amplitude mode's gains — both
-        measured by :func:`compile_networks` when not given."""
+    def to_matsuoka(self) -> MatsuokaNetwork:
+        """The general form (:func:`compile_networks` of this network alone: what the phase-bias
+        coupling and the amplitude mode measure is measured on it)."""
+        return compile_networks([self])[0]
+
+    def general_form(self, omega: float | None = None, gains: np.ndarray | None = None) -> MatsuokaNetwork:
+        """The general form assembled with ``omega`` (rad/s), the frequency that places the
+        phase-bias interneurons, and ``gains`` (V per unit y_out), the amplitude mode's gains:
+        what :func:`compile_networks` measures (it calls this; this calls nothing back)."""
         if (self.coupling == "phase-bias" and omega is None) or (self.amplitude is not None and gains is None):
-            return compile_networks([self])[0]
+            raise ValueError("general_form: the phase-bias coupling needs omega and the amplitude mode gains "
+                             "(compile_networks measures them)")
         m = self.modules
         n = self.n_neurons
         tau1, tau2, b, a, u, g, fb, beta = (_vec(v, m, f"cpg.{p}") for p, v in (
@@ -269,8 +275,8 @@ class ModularNetwork:
         C = np.zeros((n, n))
         F = np.zeros((n, m))
         O = np.zeros((m, n))
-        tau_r = np.concatenate([np.repeat(tau1, 2), np.zeros(n - 2 * m)])
-        tau_a = np.concatenate([np.repeat(tau2, 2), np.zeros(n - 2 * m)])
+        tau1 = np.concatenate([np.repeat(tau1, 2), np.zeros(n - 2 * m)])
+        tau2 = np.concatenate([np.repeat(tau2, 2), np.zeros(n - 2 * m)])
         bb = np.concatenate([np.repeat(b, 2), np.zeros(n - 2 * m)])
         s = np.concatenate([np.repeat(u, 2) * steer_factors(_vec(self.steer, m, "cpg.steer")), np.zeros(n - 2 * m)])
         for k in range(m):
@@ -293,10 +299,10 @@ class ModularNetwork:
             for k in range(m):  # interneurons, excited by their own module's neurons (C holds inhibition)
                 q1, q2 = 2 * m + 2 * k, 2 * m + 2 * k + 1
                 C[q1, 2 * k] = C[q2, 2 * k + 1] = -1.0
-                tau_r[[q1, q2]] = tau_a[[q1, q2]] = tq
+                tau1[[q1, q2]] = tau2[[q1, q2]] = tq
         x0, xa0 = self.initial_state()
         pad = np.zeros(n - 2 * m)
-        return MatsuokaNetwork(tau_r=tau_r, tau_a=tau_a, b=bb, s=s, C=C, x0=np.concatenate([x0, pad]),
+        return MatsuokaNetwork(tau1=tau1, tau2=tau2, b=bb, s=s, C=C, x0=np.concatenate([x0, pad]),
                                xa0=np.concatenate([xa0, pad]), F=F, O=O)
 
     def with_values(self, **values) -> "ModularNetwork":
@@ -343,8 +349,8 @@ def _head_omegas(nets: list[ModularNetwork]) -> np.ndarray:
     estimate is up to 10× off for relaxation-type modules). A module that does not oscillate gets
     its closed-form estimate."""
     heads = [n.head_module() for n in nets]
-    tau1 = np.array([h.tau_r[0] for h in heads])
-    tau2 = np.array([h.tau_a[0] for h in heads])
+    tau1 = np.array([h.tau1[0] for h in heads])
+    tau2 = np.array([h.tau2[0] for h in heads])
     out = np.empty(len(nets))
     # each network's own step and length: what a network compiles to never depends on the
     # other networks of its batch (a training's best rollout re-simulated alone is bit for bit)
@@ -385,7 +391,7 @@ def _amplitude_gains(nets: list[ModularNetwork], general: list[MatsuokaNetwork])
     the networks alone with unit gains for 11 s (RK4 at ≤ 2 ms, each at its own step), peaks over 8–11 s."""
     T, t0 = AMPLITUDE_RUN
     peak: list = [None] * len(general)
-    for dt, group in _groups([float(min(2e-3, g.tau_r.min() / 2.5)) for g in general]).items():
+    for dt, group in _groups([float(min(2e-3, g.tau1.min() / 2.5)) for g in general]).items():
         every = max(1, int(round(0.001 / dt)))
         _, V = run_alone([general[i] for i in group], T, dt, every)
         t = np.arange(V.shape[1]) * dt * every
@@ -396,7 +402,7 @@ def _amplitude_gains(nets: list[ModularNetwork], general: list[MatsuokaNetwork])
 
 
 def compile_networks(nets: list) -> list[MatsuokaNetwork]:
-    """The general form of each network (:meth:`ModularNetwork.to_matsuoka`), with what the
+    """The general form of each network (:meth:`ModularNetwork.general_form`), with what the
     phase-bias coupling and the amplitude mode measure on the networks alone done in batches of
     networks that share their integration settings: a network compiles to the same row alone or
     in any batch."""
@@ -405,7 +411,7 @@ def compile_networks(nets: list) -> list[MatsuokaNetwork]:
     plain = [i for i in todo if not (isinstance(nets[i], ModularNetwork) and (nets[i].coupling == "phase-bias"
                                                                              or nets[i].amplitude is not None))]
     for i in plain:
-        out[i] = nets[i].to_matsuoka()
+        out[i] = nets[i].to_matsuoka() if isinstance(nets[i], OriginalNetwork) else nets[i].general_form()
     special = [i for i in todo if i not in plain]
     if special:
         mods = [nets[i] for i in special]
@@ -413,14 +419,14 @@ def compile_networks(nets: list) -> list[MatsuokaNetwork]:
         omegas = np.full(len(mods), np.nan)
         if bias:
             omegas[bias] = _head_omegas([mods[k] for k in bias])
-        unit = [n.to_matsuoka(omega=None if np.isnan(om) else float(om),
-                              gains=np.ones(n.modules) if n.amplitude is not None else None)
+        unit = [n.general_form(omega=None if np.isnan(om) else float(om),
+                               gains=np.ones(n.modules) if n.amplitude is not None else None)
                 for n, om in zip(mods, omegas)]
         for group in _by_shape(unit):
             amp = [k for k in group if mods[k].amplitude is not None]
             gains = _amplitude_gains([mods[k] for k in amp], [unit[k] for k in amp]) if amp else []
             for k, g in zip(amp, gains):
-                unit[k] = mods[k].to_matsuoka(omega=None if np.isnan(omegas[k]) else float(omegas[k]), gains=g)
+                unit[k] = mods[k].general_form(omega=None if np.isnan(omegas[k]) else float(omegas[k]), gains=g)
         for i, g in zip(special, unit):
             out[i] = g
     return out

@@ -1,7 +1,7 @@
 """Export a CPG as a dependency-free C99 module: ``mubot_cpg.h``, ``mubot_cpg.c`` and a test
 driver ``mubot_cpg_trace.c``.
 
-The module runs the compiled general form of the network (:meth:`ModularNetwork.to_matsuoka`,
+The module runs the compiled general form of the network (:meth:`ModularNetwork.general_form`,
 thesis eq. 2.1 / 2.2) exactly as :mod:`mubot.sim.controllers.matsuoka` does:
 
     τ_r,i ẋ_i  = −x_i − Σ_j C_ij y_j + s_i + Σ_k F_ik φ_k − b_i x'_i
@@ -91,10 +91,10 @@ def prepare(source: ExportSource | CPGSpec | ModularNetwork | OriginalNetwork | 
     if gen.n_outputs != nj:
         raise ConfigError(f"cpg: the network has {gen.n_outputs} outputs; the robot {src.robot.name!r} has {nj} joints")
     vmax = np.array([j.actuator.voltage_limit for j in src.robot.joints], dtype=float)
-    arrays = [gen.tau_r, gen.tau_a, gen.b, gen.s, gen.C, gen.O, gen.z0(), vmax] + ([] if gen.F is None else [gen.F])
+    arrays = [gen.tau1, gen.tau2, gen.b, gen.s, gen.C, gen.O, gen.z0(), vmax] + ([] if gen.F is None else [gen.F])
     if not all(np.all(np.isfinite(a)) for a in arrays):
         raise ConfigError("cpg: the compiled network has a non-finite value")
-    if np.any(gen.tau_r <= 0) or np.any(gen.tau_a <= 0):
+    if np.any(gen.tau1 <= 0) or np.any(gen.tau2 <= 0):
         raise ConfigError("cpg: every time constant of the compiled network must be > 0")
     lines = list(src.provenance) + network_lines(src.network) + _derived_lines(src.network, gen)
     lines.append(f"voltage limit (V) per joint: {', '.join(f'{v:g}' for v in vmax)}")
@@ -110,7 +110,7 @@ def _derived_lines(net, gen: MatsuokaNetwork) -> list[str]:
     m = net.modules
     out = []
     if net.coupling == "phase-bias":
-        tq = float(gen.tau_r[2 * m])
+        tq = float(gen.tau1[2 * m])
         out.append(f"phase-bias interneurons: tau_q = kappa / omega = {tq!r} s (omega = {net.kappa / tq!r} rad/s, "
                    f"the head module's frequency measured alone)")
     if net.amplitude is not None:
@@ -176,8 +176,8 @@ def _tables(exp: CExport) -> str:
     per = lambda name, vals, what: (f"/* {what} */\n"  # noqa: E731
                                     + _array("mubot_real", name, "N_", [c_literal(v) for v in vals], list(lab)))
     z0 = g.z0()
-    parts = [per("TAU_R", g.tau_r, "tau_r (s): membrane time constants"),
-             per("TAU_A", g.tau_a, "tau_a (s): adaptation time constants"),
+    parts = [per("TAU_R", g.tau1, "tau_r (s): membrane time constants"),
+             per("TAU_A", g.tau2, "tau_a (s): adaptation time constants"),
              per("B", g.b, "b: adaptation gains"),
              per("S_IN", g.s, "s: tonic inputs"),
              _matrix("C", g.C, lambda i: lab[i], lambda j: lab[j], "C: connections (inhibition > 0, excitation < 0)"),

@@ -31,7 +31,7 @@ the time loop against it. One 11 s rollout takes minutes. The method:
   between two samples, and a stop force that dips below zero and recovers between the midpoint
   and the end of a step, are not seen (both would need features far below the step size).
 * Controller: a callable V(t) (e.g. a sine), or a Matsuoka CPG given as plain arrays
-  (τ_r ẋ = −x − C y + s + F φ − b x', τ_a ẋ' = −x' + y, V = O y, y = max(0, x)) integrated with
+  (τ1 ẋ = −x − C y + s + F φ − b x', τ2 ẋ' = −x' + y, V = O y, y = max(0, x)) integrated with
   the body.
 
 Usage::
@@ -69,8 +69,8 @@ def sine_voltage(amplitude: float, frequency: float, phase_lag: float, n_joints:
 class CPGArrays:
     """A Matsuoka network as plain arrays (n neurons, n_j joints)."""
 
-    tau_r: np.ndarray  # (n,)
-    tau_a: np.ndarray  # (n,)
+    tau1: np.ndarray  # (n,)
+    tau2: np.ndarray  # (n,)
     b: np.ndarray  # (n,)
     s: np.ndarray  # (n,)
     C: np.ndarray  # (n, n) inhibition
@@ -80,7 +80,7 @@ class CPGArrays:
 
     @property
     def n(self) -> int:
-        return self.tau_r.shape[0]
+        return self.tau1.shape[0]
 
 
 @dataclass
@@ -164,8 +164,8 @@ class Reference:
             x, xa = z[:nn], z[nn:]
             yv = np.maximum(x, 0.0)
             phi = q[3:] - q[2:-1]
-            xd = (-x - c.C @ yv + c.s + c.F @ phi - c.b * xa) / c.tau_r
-            xad = (yv - xa) / c.tau_a
+            xd = (-x - c.C @ yv + c.s + c.F @ phi - c.b * xa) / c.tau1
+            xad = (yv - xa) / c.tau2
             parts += [xd, xad]
         out = (np.concatenate(parts), lam)
         self._memo_key, self._memo_val = key, out

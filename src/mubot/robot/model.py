@@ -76,6 +76,7 @@ class Segment:
         return math.pi * w * h / 4.0
 
     def volume(self) -> float:
+        """The segment's volume ∫ π W H / 4 ds (m³), by Gauss–Legendre quadrature."""
         w, h = self._profile(_GL_S)
         return float(self.length * np.sum(_GL_W * math.pi * w * h / 4.0))
 
@@ -88,7 +89,7 @@ class Segment:
         s = _GL_S * self.length
         w, h = self._profile(_GL_S)
         area = math.pi * w * h / 4.0
-        vol = self.length * np.sum(_GL_W * area)
+        vol = self.volume()
         com = self.length * np.sum(_GL_W * area * s) / vol
         j_uniform = density * self.length * np.sum(_GL_W * area * ((s - com) ** 2 + w**2 / 16.0))
         m_uniform = density * vol

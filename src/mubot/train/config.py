@@ -38,7 +38,7 @@ from typing import Any
 
 import tomli_w
 
-from ..cpg import MODES, CPGSpec, ParameterSpace, cpg_from_dict, load_cpg
+from ..cpg import MODES, CPGSpec, ParameterSpace, cpg_from_dict, read_cpg_table
 from ..errors import ConfigError, check_choice, check_int, check_keys, check_number
 from ..optim import DEFAULT_OPTIMIZER, Optimizer, build_optimizer, optimizer_config
 from ..physics.fluid import Fluid, fluid_from_dict
@@ -216,11 +216,13 @@ def _robot_table(spec: Any) -> dict:
 
 
 def _cpg_table(spec: Any) -> dict:
+    """The table of the ``cpg`` setting, read but not parsed (the CPG is parsed once, at the
+    robot's size, by :func:`resolve`)."""
     if isinstance(spec, dict):
         return spec
     if not isinstance(spec, str):
         raise ConfigError("cpg: expected a preset name, a TOML file or a [cpg] table")
-    return load_cpg(spec).data
+    return read_cpg_table(spec)[0]
 
 
 def resolve(data: dict) -> TrainConfig:
@@ -234,13 +236,11 @@ def resolve(data: dict) -> TrainConfig:
     rtab = _robot_table(data.get("robot", "mubot-5"))
     robot = robot_from_dict(rtab, source=rtab.get("name", "robot"))
     ctab = dict(_cpg_table(data.get("cpg", "thesis-table-4-1")))
-    if "layout" in data:
-        ctab["search"] = dict(ctab.get("search", {}))
-        ctab["search"]["layout"] = data["layout"]
-    spec = cpg_from_dict(ctab, source=ctab.get("name", "cpg"))
-    if spec.model != "modular" or spec.space is None:
+    if "layout" in data and isinstance(ctab.get("search", {}), dict):  # (a search that is no table: refused by the parse)
+        ctab["search"] = {**ctab.get("search", {}), "layout": data["layout"]}
+    if check_choice(ctab.get("model", "modular"), "cpg.model", ("modular", "original")) != "modular":
         raise ConfigError("cpg: training needs a modular network (model = \"modular\")")
-    spec = spec.resized(robot.n_joints)
+    spec = cpg_from_dict(ctab, source=ctab.get("name", "cpg"), modules=robot.n_joints)
     if spec.sigma is None:
         raise ConfigError("cpg.search.sigma: the initial standard deviations are missing (see thesis-table-4-1)")
     mode = check_choice(data.get("mode", "in-loop"), "mode", MODES)
@@ -279,7 +279,7 @@ def resolve(data: dict) -> TrainConfig:
         "optimizer": {"name": opt_name, **opt.to_dict()},
         "reward": reward.to_dict(),
         "robot": rtab,
-        "cpg": spec.data,
+        "cpg": spec.to_table(),
     }
     if backend != Backend():
         table["backend"] = backend.to_dict()

@@ -291,7 +291,7 @@ def _learned_parameters(cfg: TrainConfig, learned: np.ndarray) -> dict[str, Any]
     kinds: dict[str, list[float]] = {}
     for name, v in cfg.space.as_dict(learned).items():
         kinds.setdefault(name.rsplit("_", 1)[0] if cfg.space.layout == "per-module" else name, []).append(v)
-    return {**cfg.cpg.data.get("parameters", {}), **{k: (v[0] if len(v) == 1 else v) for k, v in kinds.items()}}
+    return {**cfg.cpg.to_table().get("parameters", {}), **{k: (v[0] if len(v) == 1 else v) for k, v in kinds.items()}}
 
 
 def _voltage_notes(cfg: TrainConfig) -> list[str]:

@@ -3,8 +3,8 @@ feedback (thesis eq. 2.1 and 2.2 both compile to this form; :mod:`mubot.cpg` bui
 
 A network of n neurons with state x, adaptation x' and output y = max(0, x):
 
-    τ_r,i ẋ_i = −x_i − Σ_j C_ij y_j + s_i + Σ_k F_ik φ_k − b_i x'_i
-    τ_a,i ẋ'_i = −x'_i + y_i
+    τ1,i ẋ_i = −x_i − Σ_j C_ij y_j + s_i + Σ_k F_ik φ_k − b_i x'_i
+    τ2,i ẋ'_i = −x'_i + y_i
 
 C is the connection matrix, positive for inhibition (negative entries excite); F feeds the joint
 angles φ_k back into the inputs (closed loop; zero for the thesis). The joint commands are
@@ -12,11 +12,12 @@ V = r(t) O y (V), r the soft start: with a ramp of T_r > 0 s, r(t) = 6s⁵ − 1
 s = t/T_r < 1, then 1 (C², so RK4 keeps its order through it; T_r = 0: r ≡ 1, the thesis's
 switch-on). State z = (x_1..x_n, x'_1..x'_n).
 
-Row layout: ``(n, n_joints)`` then the blocks of :func:`offsets` — τ_r, τ_a, b, s (per neuron),
-C (n×n, row-major), F (n×n_joints), O (n_joints×n), the ramp T_r (s, one value). The layout
-is this module's alone: :func:`pack` writes a row, :func:`inputs` reads the tonic inputs s of
-rows, :func:`with_inputs` replaces them (what steering and the environments change each step)
-and :func:`with_ramp` sets the soft start.
+Row layout: ``(n, n_joints)`` then the blocks of :func:`offsets` — τ1, τ2 (``tau1``, ``tau2``:
+eq. 2.2's names, those of a CPG file, end to end), b, s (per neuron), C (n×n, row-major),
+F (n×n_joints), O (n_joints×n), the ramp T_r (s, one value). The layout is this module's alone:
+:func:`pack` writes a row, :func:`inputs` reads the tonic inputs s of rows, :func:`with_inputs`
+replaces them (what steering and the environments change each step) and :func:`with_ramp` sets
+the soft start.
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ __all__ = ["KIND", "BLOCKS", "offsets", "layout", "row_length", "pack", "inputs"
 
 KIND = 2
 #: the blocks of a row, in the order of :func:`offsets`
-BLOCKS = ("tau_r", "tau_a", "b", "s", "C", "F", "O", "ramp")
+BLOCKS = ("tau1", "tau2", "b", "s", "C", "F", "O", "ramp")
 
 
 @jit()
@@ -57,19 +58,19 @@ def row_length(n: int, n_joints: int) -> int:
     return int(offsets(n, n_joints)[-1])
 
 
-def pack(tau_r: np.ndarray, tau_a: np.ndarray, b: np.ndarray, s: np.ndarray, C: np.ndarray,
+def pack(tau1: np.ndarray, tau2: np.ndarray, b: np.ndarray, s: np.ndarray, C: np.ndarray,
          F: np.ndarray | None = None, O: np.ndarray | None = None) -> np.ndarray:
-    """The row of a network of n neurons: τ_r, τ_a (s), b, s (n each), C (n×n), feedback F
+    """The row of a network of n neurons: τ1, τ2 (s), b, s (n each), C (n×n), feedback F
     (n×n_joints, V of input per rad; None: none) and output O (n_joints×n, V per unit of y; None:
     no joints)."""
-    n = int(np.shape(tau_r)[0])
+    n = int(np.shape(tau1)[0])
     nj = 0 if O is None else int(np.shape(O)[0])
     row = np.zeros(row_length(n, nj))
     row[0] = n
     row[1] = nj
     lay = layout(n, nj)
-    row[lay["tau_r"]] = tau_r
-    row[lay["tau_a"]] = tau_a
+    row[lay["tau1"]] = tau1
+    row[lay["tau2"]] = tau2
     row[lay["b"]] = b
     row[lay["s"]] = s
     row[lay["C"]] = np.asarray(C, dtype=float).ravel()

@@ -194,6 +194,17 @@ def _cubic_root_up(c0, a, b, c, lo_s, hi_s):  # pragma: no cover - compiled
     return hi_s
 
 
+@jit(inline=True)
+def _joint_cubic(S, r0, h, k):  # pragma: no cover - compiled
+    """(ca, cb, cc) of joint k's increment θ (ca + θ (cb + θ cc)) over the tried step of length h,
+    on the continuous extension of the quantity whose stage derivatives are rows r0..r0+3 of S
+    (R_K1Q: the angle φ_k; R_K1V: its rate), from the weights of rk4_dense_weights."""
+    d1 = h * (S[r0, 3 + k] - S[r0, 2 + k])
+    d23 = h * (S[r0 + 1, 3 + k] - S[r0 + 1, 2 + k] + S[r0 + 2, 3 + k] - S[r0 + 2, 2 + k])
+    d4 = h * (S[r0 + 3, 3 + k] - S[r0 + 3, 2 + k])
+    return d1, -1.5 * d1 + d23 - 0.5 * d4, (2.0 / 3.0) * (d1 - d23 + d4)
+
+
 @jit()
 def _first_crossing(P, q, S, h, lock):  # pragma: no cover - compiled
     """Earliest fraction θ ∈ [0, 1] of the tried step at which a free joint with stops reaches
@@ -210,13 +221,7 @@ def _first_crossing(P, q, S, h, lock):  # pragma: no cover - compiled
         if lock[k] != 0.0 or P[F_STOPS, k] == 0.0:
             continue
         p0 = q[3 + k] - q[2 + k]
-        d1 = h * (S[R_K1Q, 3 + k] - S[R_K1Q, 2 + k])
-        d23 = h * (S[R_K1Q + 1, 3 + k] - S[R_K1Q + 1, 2 + k] + S[R_K1Q + 2, 3 + k] - S[R_K1Q + 2, 2 + k])
-        d4 = h * (S[R_K1Q + 3, 3 + k] - S[R_K1Q + 3, 2 + k])
-        # φ(θ) − p0 = θ (ca + θ (cb + θ cc)), from the weights of rk4_dense_weights
-        ca = d1
-        cb = -1.5 * d1 + d23 - 0.5 * d4
-        cc = (2.0 / 3.0) * (d1 - d23 + d4)
+        ca, cb, cc = _joint_cubic(S, R_K1Q, h, k)  # φ(θ) − p0 = θ (ca + θ (cb + θ cc))
         reach = abs(ca) + abs(cb) + abs(cc)
         up = P[F_UP, k]
         lo = P[F_LO, k]
@@ -255,17 +260,6 @@ def _first_crossing(P, q, S, h, lock):  # pragma: no cover - compiled
                 if b >= 1.0:
                     break
     return best
-
-
-@jit(inline=True)
-def _joint_cubic(S, r0, h, k):  # pragma: no cover - compiled
-    """(ca, cb, cc) of joint k's increment θ (ca + θ (cb + θ cc)) over the tried step of length h,
-    on the continuous extension of the quantity whose stage derivatives are rows r0..r0+3 of S
-    (R_K1Q: the angle φ_k; R_K1V: its rate), from the weights of rk4_dense_weights."""
-    d1 = h * (S[r0, 3 + k] - S[r0, 2 + k])
-    d23 = h * (S[r0 + 1, 3 + k] - S[r0 + 1, 2 + k] + S[r0 + 2, 3 + k] - S[r0 + 2, 2 + k])
-    d4 = h * (S[r0 + 3, 3 + k] - S[r0 + 3, 2 + k])
-    return d1, -1.5 * d1 + d23 - 0.5 * d4, (2.0 / 3.0) * (d1 - d23 + d4)
 
 
 @jit()

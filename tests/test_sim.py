@@ -131,7 +131,7 @@ def test_metrics_are_exact_window_means(rng):
         (lambda: schedule(np.array([[1.0, np.nan, 0.0, 0.0]])), "voltages: non-finite value at index (0, 0, 1)"),
         (lambda: simulate("mubot-5", schedule(np.zeros((2, 3)))), "voltages: mubot-5 has 4 joints; the commands have 3 columns"),
         (lambda: simulate("mubot-9", schedule(np.zeros((2, 8)), 7.0)), "control_rate_hz: the control period 1/7 s"),
-        (lambda: load_robot("mubot-7"), "robot: unknown preset 'mubot-7'; presets: eel-tapered, mubot-5, mubot-9"),
+        (lambda: load_robot("mubot-7"), f"robot: unknown preset 'mubot-7'; presets: {', '.join(list_presets())} (or a .toml file)"),
         (lambda: robot_from_dict({"body": {"segments": 5, "length_m": -0.1}}), "body.length_m: must be > 0"),
         (lambda: robot_from_dict({"body": {"segments": 1}}), "body.segments: must be >= 2"),
         (lambda: robot_from_dict({"body": {"segmnts": 5}}), "body.segmnts: unknown key; allowed keys"),

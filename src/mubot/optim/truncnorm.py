@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 from scipy import special, stats
 
-__all__ = ["pdf", "logpdf", "sample", "eligibility"]
+__all__ = ["pdf", "sample", "eligibility"]
 
 
 def _z(a, b, mu, sigma):
@@ -23,11 +23,6 @@ def pdf(x, mu, sigma, a, b):
     _, _, Z = _z(a, b, mu, sigma)
     g = np.exp(-0.5 * ((x - mu) / sigma) ** 2) / (np.sqrt(2 * np.pi) * sigma)
     return np.where((x >= a) & (x <= b), g / Z, 0.0)
-
-
-def logpdf(x, mu, sigma, a, b):
-    _, _, Z = _z(a, b, mu, sigma)
-    return -0.5 * ((x - mu) / sigma) ** 2 - np.log(np.sqrt(2 * np.pi) * sigma) - np.log(Z)
 
 
 def sample(rng: np.random.Generator, mu, sigma, a, b, size) -> np.ndarray:

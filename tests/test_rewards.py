@@ -16,7 +16,7 @@ from mubot.rewards import TERMS, Reward, RewardTerm, reward_from_spec
 from mubot.sim import SimConfig, simulate, sine
 from mubot.sim.recording import body_heading
 
-TARGETS = {"heading_error": 1.0, "distance_to_target": (0.3, -0.1), "speed_shortfall": 0.5}
+TARGETS = {"heading_error": 1.0, "distance_to_target": (0.3, -0.1), "speed_shortfall": 0.5, "power_over_budget": 0.01}
 
 
 @pytest.fixture(scope="module")
@@ -56,12 +56,18 @@ def _hand(name: str, rec, i: int) -> float:
         chords = np.linalg.norm(np.diff(q[idx, :2], axis=0), axis=1)
         half = 0.5 * np.diff(psi[idx])
         return max(0.0, 0.5 - float((chords / np.sinc(half / np.pi)).sum() / T))
+    if name == "transport_efficiency":
+        mass = float(np.sum(rec.model.body_mass))  # mubot-5's neutrally buoyant 5 × 17 g
+        return mass * vx / p if p > 0 else 0.0
+    if name == "power_over_budget":
+        return max(0.0, p - 0.01)
     raise AssertionError(f"no hand-computed value for the reward term {name!r}: add it to _hand and HAND_TERMS")
 
 
 #: the terms this file computes by hand (adding a term to TERMS without its case here fails below)
 HAND_TERMS = ("forward_velocity", "lateral_drift", "final_x", "speed_per_power", "power", "power_per_actuator",
-              "yaw_rate", "heading_error", "distance_to_target", "speed_shortfall")
+              "yaw_rate", "heading_error", "distance_to_target", "speed_shortfall", "transport_efficiency",
+              "power_over_budget")
 
 
 def test_every_reward_term_has_a_hand_computed_case_and_a_docstring_line():

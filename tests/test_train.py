@@ -116,7 +116,7 @@ def test_reward_presets_and_units():
 @pytest.mark.parametrize(
     "argv, message",
     [
-        (["train", "nope"], "config: unknown preset 'nope'; presets: fast, fast-trial2, thesis-trial1, thesis-trial1-bo, thesis-trial1-cmaes, thesis-trial1-in-loop, thesis-trial1-pgpe,"),
+        (["train", "nope"], "config: unknown preset 'nope'; presets: codesign-trial1, fast, fast-trial2, thesis-trial1, thesis-trial1-bo, thesis-trial1-cmaes, thesis-trial1-in-loop, thesis-trial1-pgpe,"),
         (["train", "--set", "optimizer.alpha=1"], "optimizer.alpha: unknown key"),
         (["train", "--set", "episodes=0"], "episodes: must be >= 1"),
         (["train", "--set", "optimizer.baseline=zero"], "optimizer.baseline: expected one of"),

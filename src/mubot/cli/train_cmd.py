@@ -81,7 +81,7 @@ def run(args: argparse.Namespace) -> int:
             from ..train.rundir import read_json, read_metrics
 
             where = f"{run_dir}/checkpoint.json"
-            ck = checked_checkpoint(read_json(run_dir / "checkpoint.json"), where, cfg.space.dim)
+            ck = checked_checkpoint(read_json(run_dir / "checkpoint.json"), where, cfg.design.dim)
             check_identity(ck, cfg, where, written=written)  # a changed setting refused before any output
             checked_state(cfg, ck, where)
             done = ck["episodes_done"]

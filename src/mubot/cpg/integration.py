@@ -150,9 +150,11 @@ class Start:
 
 def cpg_rollout(robot: Robot | str, space: ParameterSpace, vectors: np.ndarray, config: SimConfig | None = None,
                 mode: str = "in-loop", control_rate: float = 20.0, fluid: Fluid | None = None,
-                record: str = "full", start: Start = Start()) -> CPGRollout:
+                record: str = "full", start: Start = Start(),
+                variants: list[tuple[Robot, Fluid | None]] | None = None) -> CPGRollout:
     """Simulate ``robot`` under the networks of a batch of parameter vectors (B, space.dim),
-    started as ``start`` says."""
+    started as ``start`` says; ``variants``: one (robot, fluid) per rollout, bodies of ``robot``'s
+    segment count (:func:`mubot.sim.simulate`)."""
     robot = load_robot(robot)
     config = config or SimConfig()
     if mode not in MODES:
@@ -163,7 +165,7 @@ def cpg_rollout(robot: Robot | str, space: ParameterSpace, vectors: np.ndarray, 
         ctrl = cpg_controller(nets, robot.n_joints, start.ramp_s)
         if start.dz is not None:
             ctrl = replace(ctrl, z0=ctrl.z0 + _offsets(start.dz, ctrl.z0.shape))
-        rec = simulate(robot, ctrl, config, fluid=fluid, record=record, initial=initial)
+        rec = simulate(robot, ctrl, config, fluid=fluid, record=record, initial=initial, variants=variants)
         if rec.z is None:
             empty = np.zeros((rec.batch, 0, 0))
             return CPGRollout(rec, rec.t, empty, empty, mode)
@@ -171,6 +173,6 @@ def cpg_rollout(robot: Robot | str, space: ParameterSpace, vectors: np.ndarray, 
     dt = min(config.dt, 1e-3)
     ctrl = precomputed_controller(nets, robot.n_joints, config.duration, control_rate=control_rate, dt=dt,
                                   ramp_s=start.ramp_s, dz=start.dz)
-    rec = simulate(robot, ctrl, config, fluid=fluid, record=record, initial=initial)
+    rec = simulate(robot, ctrl, config, fluid=fluid, record=record, initial=initial, variants=variants)
     traj = integrate(nets, config.duration, dt=dt, record_rate=config.record_rate, dz=start.dz)
     return CPGRollout(rec, traj.t, traj.z, traj.voltage * soft_start(traj.t, start.ramp_s)[None, :, None], mode)

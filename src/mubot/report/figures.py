@@ -17,6 +17,7 @@ from .style import joint_label, new_figure, save
 __all__ = [
     "cpg_figure", "outputs_axes", "joints_axes", "simulation_figure", "learning_curve", "parameter_histories",
     "group_by_magnitude", "grouped_curves", "joint_angle_figure", "trajectory_figure", "body_polygons", "snapshots_figure", "speed_power_figure",
+    "body_outline_figure",
 ]
 
 
@@ -264,4 +265,43 @@ def trajectory_figure(rec, index: int = 0, path=None, every: float = 2.0, target
     ax.set_title(f"{title}: the body every {every:g} s")
     ax.grid(True, alpha=0.3)
     ax.legend(loc="best", fontsize=8)
+    return _finish(fig, path)
+
+
+def _outline(robot, key: str) -> tuple[np.ndarray, np.ndarray]:
+    """(s, half extent) along a straight body, head tip at s = 0 (m): each segment's ``key``
+    (width or depth) linear between its ends."""
+    s, h, x = [], [], 0.0
+    for seg in robot.segments:
+        pair = getattr(seg, key)
+        s += [x, x + seg.length]
+        h += [pair[0] / 2, pair[1] / 2]
+        x += seg.length
+    return np.array(s), np.array(h)
+
+
+def body_outline_figure(bodies: dict[str, object], minimum: tuple[float, float] | None = None, path=None,
+                        title: str = "Body outline"):
+    """Top view (width) and side view (depth) of straight bodies, to scale, one colour each
+    (``bodies``: label → robot), with the joints marked and, given ``minimum`` (width, depth m),
+    the actuator section's half extents dashed."""
+    fig, axes = new_figure(2, 1, width=8.0, height=3.4)
+    for ax, key, label in ((axes[0, 0], "width", "top view: half width (m)"), (axes[1, 0], "depth", "side view: half depth (m)")):
+        for k, (name, robot) in enumerate(bodies.items()):
+            s, h = _outline(robot, key)
+            col = f"C{k}"
+            ax.fill_between(s, -h, h, color=col, alpha=0.25, lw=0)
+            ax.plot(s, h, color=col, lw=1.2, label=name)
+            ax.plot(s, -h, color=col, lw=1.2)
+            ax.plot(s[1:-1:2], np.zeros(len(s[1:-1:2])), "o", color=col, ms=3)
+        if minimum is not None:
+            m = minimum[0 if key == "width" else 1] / 2
+            ax.axhline(m, color="k", ls="--", lw=0.7, label="actuator section")
+            ax.axhline(-m, color="k", ls="--", lw=0.7)
+        ax.set_aspect("equal")
+        ax.set_ylabel(label)
+        ax.grid(True, alpha=0.3)
+    axes[0, 0].legend(fontsize=8, loc="upper right")
+    axes[1, 0].set_xlabel("distance from the head tip (m); dots: joints")
+    axes[0, 0].set_title(title)
     return _finish(fig, path)

@@ -19,6 +19,7 @@ from .. import outputs
 from ..cpg import CPGRollout, Start, analyze, cpg_rollout
 from ..optim import display_name
 from ..sim import SimConfig
+from ..robot.design import ACTUATOR_DEPTH_M, ACTUATOR_WIDTH_M
 from ..train.config import TrainConfig
 from ..train.runfiles import RunFiles, open_run
 from ..train.verify import flag_line
@@ -36,6 +37,8 @@ FIGURES = (
     "speed_power.png",
     "trajectory.png",
 )
+#: a co-designed run's body before and after (with [search] body only)
+BODY_FIGURE = "body_outline.png"
 
 
 @dataclass
@@ -52,10 +55,11 @@ def load_run_rollout(run_dir: str | Path | RunFiles, which: str = "best-final", 
     run = run_dir if isinstance(run_dir, RunFiles) else open_run(run_dir)
     cfg = run.cfg
     p, label = run.parameters(which)
-    x = np.array([p[n] for n in cfg.space.names])
+    x = np.array([p[n] for n in cfg.design.names])
     sim = SimConfig(duration=cfg.sim.duration, dt=cfg.sim.dt, record_rate=record_rate)
-    roll = cpg_rollout(cfg.robot, cfg.space, x[None], sim, mode=cfg.mode, control_rate=cfg.control_rate, fluid=cfg.fluid,
-                       start=Start(cfg.evaluation.ramp_s))
+    robot = cfg.design.robot_of(x, cfg.robot) or cfg.robot  # a co-designed run's rollout swims its own body
+    roll = cpg_rollout(robot, cfg.space, cfg.design.cpg_part(x)[None], sim, mode=cfg.mode, control_rate=cfg.control_rate,
+                       fluid=cfg.fluid, start=Start(cfg.evaluation.ramp_s))
     return RunRollout(cfg, x, label, roll)
 
 
@@ -69,7 +73,7 @@ def _figures(run: RunFiles, rr: RunRollout, zoom: tuple[float, float]) -> dict:
     opt = display_name(cfg.optimizer_name)
     return {
         "learning_curve.png": figures.learning_curve(run.metrics, title=f"{cfg.name}: {opt} learning (mean ± σ)"),
-        "parameters.png": figures.parameter_histories(run.metrics, cfg.space.names, title=f"{cfg.name}: parameter distributions"),
+        "parameters.png": figures.parameter_histories(run.metrics, cfg.design.names, title=f"{cfg.name}: parameter distributions"),
         "cpg_output.png": figures.cpg_figure(rr.rollout.cpg_t, rr.rollout.cpg_voltage[0], True, zoom=zoom,
                                              title=f"{cfg.name}: CPG output, {rr.label}", ylabel="CPG output voltage (V)"),
         "joint_angles.png": figures.joint_angle_figure(rec.t, rec.joint_angles[0], cfg.robot.joints[0].upper, zoom=zoom,
@@ -77,7 +81,19 @@ def _figures(run: RunFiles, rr: RunRollout, zoom: tuple[float, float]) -> dict:
         "snapshots.png": figures.snapshots_figure(rec, 0, every=2.0, title=f"{cfg.name}: {rr.label}"),
         "speed_power.png": figures.speed_power_figure(rec, 0, title=f"{cfg.name}: {rr.label}"),
         "trajectory.png": figures.trajectory_figure(rec, 0, title=f"{cfg.name}: {rr.label}"),
+        **_body_figure(cfg, rr),
     }
+
+
+def _body_figure(cfg: TrainConfig, rr: RunRollout) -> dict:
+    """A co-designed run's body outline, before (the base robot) and after (the rollout shown's)."""
+    if cfg.design.body is None:
+        return {}
+    sp = cfg.design.body
+    after = rr.rollout.recording.robot
+    minimum = (ACTUATOR_WIDTH_M, ACTUATOR_DEPTH_M) if sp.actuator_section else None
+    return {BODY_FIGURE: figures.body_outline_figure({f"before: {cfg.robot.name}": cfg.robot, f"after: {rr.label}": after},
+                                                     minimum, title=f"{cfg.name}: body outline")}
 
 
 def _summary(run: RunFiles, rr: RunRollout, stats) -> dict:
@@ -94,6 +110,10 @@ def _summary(run: RunFiles, rr: RunRollout, stats) -> dict:
             "learned lateral speed (m/s)": final["final"]["lateral_speed_m_s"],
         })
         summary.update(_verification_rows(final.get("verification")))
+        if "body" in final["final"]:  # a co-designed run: its learned body and the constraints active there
+            summary["learned body"] = final["final"]["body"]
+            summary["constraints active at the learned body"] = final["final"].get("constraints", {}).get("active")
+            summary["learned cost of transport (J/(kg m))"] = final["final"].get("cost_of_transport_j_per_kg_m")
     else:
         last = {k: float(v[-1]) for k, v in run.metrics.items() if v.size}
         summary.update({"speed of the mean parameters, last episode (m/s)": last.get("mean_params_speed_m_s"),
@@ -125,19 +145,19 @@ def make_report(run_dir: str | Path, out_dir: str | Path | None = None, overwrit
     run = open_run(run_dir)
     out = Path(out_dir) if out_dir else run.path / "report"
     overwrite = overwrite or out_dir is None
-    outputs.check_target(out, overwrite=overwrite, field="--out", ours=(*FIGURES, "report.html"))
+    outputs.check_target(out, overwrite=overwrite, field="--out", ours=(*FIGURES, BODY_FIGURE, "report.html"))
     rr = load_run_rollout(run)
     stats = analyze(rr.rollout.cpg_t, rr.rollout.cpg_voltage[0], transient=min(2.0, run.cfg.sim.duration / 3))
     period = 1 / stats.frequency_hz if stats.frequency_hz > 0 else 0.5
     figs = _figures(run, rr, _zoom(run.cfg.sim.duration, period))
     summary = _summary(run, rr, stats)
-    with outputs.atomic_dir(out, overwrite=overwrite, field="--out", ours=(*FIGURES, "report.html")) as tmp:
+    with outputs.atomic_dir(out, overwrite=overwrite, field="--out", ours=(*FIGURES, BODY_FIGURE, "report.html")) as tmp:
         for name, fig in figs.items():
             figures.save(fig, tmp / name)
-        page = _html(run, summary, tmp, (run.path / "config.toml").read_text(encoding="utf-8"))
+        page = _html(run, summary, tmp, (run.path / "config.toml").read_text(encoding="utf-8"), list(figs))
         (tmp / "report.html").write_text(page, encoding="utf-8")
     plt.close("all")
-    return {"out": str(out), "files": {n: str(out / n) for n in (*FIGURES, "report.html")}, "summary": summary}
+    return {"out": str(out), "files": {n: str(out / n) for n in (*figs, "report.html")}, "summary": summary}
 
 
 def _fmt(v) -> str:
@@ -147,7 +167,7 @@ def _fmt(v) -> str:
 
 
 def _parameter_rows(run: RunFiles) -> str:
-    names = run.cfg.space.names
+    names = run.cfg.design.names
     if run.finished:
         init, fin = run.final["initial"]["parameters"], run.final["final"]["parameters"]
         sigma = run.final["final"].get("sigma", {})
@@ -159,10 +179,10 @@ def _parameter_rows(run: RunFiles) -> str:
                    f"<td>{_fmt(sigma.get(n) if isinstance(sigma, dict) else None)}</td></tr>" for n in names)
 
 
-def _html(run: RunFiles, summary: dict, out: Path, config_text: str) -> str:
+def _html(run: RunFiles, summary: dict, out: Path, config_text: str, names: list[str]) -> str:
     cfg = run.cfg
     imgs = []
-    for name in FIGURES:
+    for name in names:
         data = base64.b64encode((out / name).read_bytes()).decode("ascii")
         imgs.append(f'<figure><img alt="{name}" src="data:image/png;base64,{data}"><figcaption>{name}</figcaption></figure>')
     rows = "".join(f"<tr><th>{html.escape(k)}</th><td>{_fmt(v)}</td></tr>" for k, v in summary.items())

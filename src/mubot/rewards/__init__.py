@@ -16,6 +16,11 @@ in s from the rollout's start, or from its end when both are <= 0, [-3, 0] being
   distance_to_target distance of the head's final position to target = [x, y], m
   speed_shortfall    max(0, target − path speed), the path speed's deficit below a minimum
                      (target, m/s), in the term's unit (a penalty: "turn, but keep swimming")
+  transport_efficiency  m v̄_x / P̄_in,total, kg m/J: the reciprocal of the cost of transport
+                     P̄/(m v̄) in J/(kg m), m the body's mass (each rollout's own in a body
+                     search); 0 where no power is drawn (maximised, it minimises the cost of transport)
+  power_over_budget  max(0, P̄_in,total − target), W above a power budget (target, W; a penalty:
+                     with forward_velocity, "speed at a power budget")
 
 Velocities are in the term's ``unit``: ``mm/s`` (eq. 3.2: "v_x,head ... in millimeters-per-second",
 the default) or ``m/s``. A reward is Σ weight × term; ``speed_per_power`` takes the two weights of
@@ -49,7 +54,7 @@ __all__ = ["RewardTerm", "Reward", "absolute_window", "REWARD_PRESETS", "reward_
 
 #: the terms that take a target, and what it is
 TARGETS = {"heading_error": "a heading in rad", "distance_to_target": "a point [x, y] in m",
-           "speed_shortfall": "a minimum path speed in m/s"}
+           "speed_shortfall": "a minimum path speed in m/s", "power_over_budget": "a power budget in W"}
 UNITS = {"mm/s": 1000.0, "m/s": 1.0}
 
 #: a term's function: (the term, the metrics of its window — :func:`mubot.sim.recording.window_metrics`
@@ -99,6 +104,16 @@ def speed_shortfall(term: RewardTerm, m: dict[str, np.ndarray], n_joints: int) -
     return term.weight * UNITS[term.unit] * np.maximum(0.0, term.target - m["path_speed_m_s"])
 
 
+def transport_efficiency(term: RewardTerm, m: dict[str, np.ndarray], n_joints: int) -> np.ndarray:
+    p = m["total_power_w"]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(p > 0, term.weight * m["body_mass_kg"] * m["mean_forward_speed_m_s"] / p, 0.0)
+
+
+def power_over_budget(term: RewardTerm, m: dict[str, np.ndarray], n_joints: int) -> np.ndarray:
+    return term.weight * np.maximum(0.0, m["total_power_w"] - term.target)
+
+
 #: every reward term, by the name a ``[reward]`` table gives as its ``type`` (the module
 #: docstring says what each is, in which unit)
 TERMS: dict[str, TermFunction] = {
@@ -112,6 +127,8 @@ TERMS: dict[str, TermFunction] = {
     "heading_error": heading_error,
     "distance_to_target": distance_to_target,
     "speed_shortfall": speed_shortfall,
+    "transport_efficiency": transport_efficiency,
+    "power_over_budget": power_over_budget,
 }
 
 
@@ -161,7 +178,7 @@ class RewardTerm:
                 raise ConfigError(f"{where}: expected {TARGETS[self.type]}, got {self.target!r}")
             object.__setattr__(self, "target", tuple(check_number(v, where) for v in self.target))
         else:
-            check_number(self.target, where, minimum=0.0 if self.type == "speed_shortfall" else None)
+            check_number(self.target, where, minimum=0.0 if self.type in ("speed_shortfall", "power_over_budget") else None)
 
     def value(self, metrics_at: Callable[[tuple[float, float] | None], dict[str, np.ndarray]], n_joints: int) -> np.ndarray:
         """The weighted term per rollout (its function in :data:`TERMS`); ``metrics_at(window)``

@@ -48,6 +48,10 @@ class Recording:
     diverged: np.ndarray  # (B,) bool
     t_diverged: np.ndarray  # (B,) s, nan where valid
     model: Model = field(repr=False)
+    #: (B,) kg and m: each rollout's body mass and length where the rollouts swam different bodies
+    #: (``simulate(..., variants=...)``); None: every rollout is ``robot``'s
+    masses: np.ndarray | None = None
+    lengths: np.ndarray | None = None
 
     @property
     def batch(self) -> int:
@@ -90,9 +94,10 @@ class Recording:
         """Summary metrics per rollout over ``window`` (s; default: the whole rollout): those of
         :func:`window_metrics` on this recording."""
         i0, i1 = self.window_indices(window)
+        mass = float(np.sum(self.model.body_mass)) if self.masses is None else self.masses
+        length = self.robot.length if self.lengths is None else self.lengths
         return window_metrics(self.t, self.q, self.energy, self.max_abs_joint_angle, self.diverged,
-                              float(np.sum(self.model.body_mass)), self.robot.length, self.config.record_rate,
-                              i0, i1, gravity)
+                              mass, length, self.config.record_rate, i0, i1, gravity)
 
 
 def window_indices(t: np.ndarray, window: tuple[float, float] | None) -> tuple[int, int]:
@@ -112,17 +117,18 @@ def window_indices(t: np.ndarray, window: tuple[float, float] | None) -> tuple[i
 
 
 def window_metrics(t: np.ndarray, q: np.ndarray, energy: np.ndarray, max_abs_joint_angle: np.ndarray,
-                   diverged: np.ndarray, mass: float, length: float, record_rate: float, i0: int, i1: int,
-                   gravity: float = 9.81) -> dict[str, np.ndarray]:
+                   diverged: np.ndarray, mass: float | np.ndarray, length: float | np.ndarray, record_rate: float,
+                   i0: int, i1: int, gravity: float = 9.81) -> dict[str, np.ndarray]:
     """The metrics every reward term reads, per rollout, over the samples ``i0``…``i1`` of a
     record: times ``t`` (T,) s, poses ``q`` (B, T, N+2), actuator energies ``energy`` (B, T, N−1)
-    J, sampled at ``record_rate`` Hz, of a body of ``mass`` kg and ``length`` m. The one metrics
+    J, sampled at ``record_rate`` Hz, of a body of ``mass`` kg and ``length`` m (or one per rollout, (B,)). The one metrics
     function of mubot: a recording's (:meth:`Recording.metrics`, training) and a control step's
     (the environments, two samples).
 
     Means are exact over the window: a mean velocity is displacement / duration (m/s) and a mean
     power is the Joule energy integrated by the solver / duration (W). Cost of transport is total
-    mean power / (m g v), dimensionless. ``final_x_m``/``final_y_m`` are the head's at the last
+    mean power / (m g v), dimensionless, and per unit mass and distance, P / (m v) in J/(kg m)
+    (``cost_of_transport_j_per_kg_m``); both inf where the body does not move forward. ``final_x_m``/``final_y_m`` are the head's at the last
     sample (m). Turning: the mean yaw rate of the body heading (:func:`body_heading`, rad/s, > 0
     to the left), the path speed (m/s) and the final heading (rad), see :func:`_turning`."""
     dt = t[i1] - t[i0]
@@ -130,7 +136,8 @@ def window_metrics(t: np.ndarray, q: np.ndarray, energy: np.ndarray, max_abs_joi
     vy = (q[:, i1, 1] - q[:, i0, 1]) / dt
     p_mean = (energy[:, i1] - energy[:, i0]) / dt  # (B, N−1)
     with np.errstate(divide="ignore", invalid="ignore"):
-        cot = np.where(vx > 0, p_mean.sum(axis=1) / (mass * gravity * vx), np.inf)
+        cot_si = np.where(vx > 0, p_mean.sum(axis=1) / (mass * vx), np.inf)
+        cot = cot_si / gravity
     return {
         "mean_forward_speed_m_s": vx,
         "body_lengths_per_s": vx / length,
@@ -140,6 +147,8 @@ def window_metrics(t: np.ndarray, q: np.ndarray, energy: np.ndarray, max_abs_joi
         "mean_power_per_actuator_w": p_mean.mean(axis=1),
         "total_power_w": p_mean.sum(axis=1),
         "cost_of_transport": cot,
+        "cost_of_transport_j_per_kg_m": cot_si,
+        "body_mass_kg": np.broadcast_to(np.asarray(mass, dtype=float), vx.shape).copy(),
         "max_joint_angle_rad": max_abs_joint_angle.max(axis=1),
         **_turning(t, q, record_rate, i0, i1),
         "diverged": diverged.copy(),

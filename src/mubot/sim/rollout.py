@@ -215,4 +215,7 @@ def simulate(
         diverged=state.diverged,
         t_diverged=state.t_diverged,
         model=model_for(robot, fluid)[0],
+        masses=None if variants is None else np.array([float(np.sum(model_for(r, Fluid() if f is None else f)[0].body_mass))
+                                                       for r, f in variants]),
+        lengths=None if variants is None else np.array([r.length for r, _ in variants]),
     )

@@ -24,6 +24,9 @@ time settings, the fluid, the optimizer and the reward::
                  the optimiser sees; the answer is reported noise-free)
     [verification] starts, state_perturbation, pose_perturbation_rad, seed, tolerance  (how the
                  answer is checked at the end: dt/2, dt/4, perturbed starts; mubot.train.evaluation)
+    [search]     body = { "tail.depth_m" = [lo, hi], "head.shape" = ["blunt", "pointed"], ... },
+                 actuator_section = true, mass = "neutral" | "fixed" | "free"  (co-design: the body
+                 searched beside the CPG, mubot.robot.design; mubot.train.design)
 
 ``config.toml`` in a run directory is the fully resolved form (robot and CPG inline), so a run
 reruns from its directory alone.
@@ -46,13 +49,15 @@ from ..presets import PresetDir
 from ..rewards import Reward, reward_from_spec
 from ..robot import PRESETS as ROBOT_PRESETS
 from ..robot import Robot, robot_from_dict
+from ..robot.design import body_space_from_dict
 from ..sim import SimConfig, sim_config_from_dict
+from .design import Design
 from .evaluation import EvaluationSettings, VerificationSettings, evaluation_from_dict, verification_from_dict
 
 __all__ = ["TrainConfig", "Backend", "load_train_config", "list_presets", "apply_overrides", "set_values", "resolve"]
 
 _TOP = ("name", "description", "base", "seed", "episodes", "robot", "cpg", "layout", "mode", "control_rate_hz",
-        "sim", "fluid", "optimizer", "reward", "backend", "evaluation", "verification")
+        "sim", "fluid", "optimizer", "reward", "backend", "evaluation", "verification", "search")
 #: where an episode's rollouts run: this process (its threads), or Ray actors (mubot.cluster)
 BACKENDS = ("local", "ray")
 
@@ -197,14 +202,21 @@ class TrainConfig:
     backend: Backend = Backend()
     evaluation: EvaluationSettings = EvaluationSettings()
     verification: VerificationSettings = VerificationSettings()
+    design: Design | None = None  # the optimiser's space: the CPG's, and the body's with [search] body
+
+    def __post_init__(self) -> None:
+        if self.design is None:
+            self.design = Design(self.space)
 
     def to_toml(self) -> str:
         return tomli_w.dumps(self.table)
 
     def make_optimizer(self) -> Optimizer:
-        """The configured optimiser, starting from the CPG's initial distribution (Table 4-1)."""
-        sp = self.space
-        return build_optimizer(self.optimizer_name, self.optimizer, sp.defaults(), self.cpg.sigma, sp.lower(), sp.upper())
+        """The configured optimiser, starting from the CPG's initial distribution (Table 4-1) and,
+        with a body search, from the base robot's body."""
+        sp = self.design
+        return build_optimizer(self.optimizer_name, self.optimizer, sp.defaults(), sp.sigma(self.cpg.sigma), sp.lower(),
+                               sp.upper())
 
 
 def _robot_table(spec: Any) -> dict:
@@ -259,6 +271,7 @@ def resolve(data: dict) -> TrainConfig:
     backend = backend_from_dict(data.get("backend"))
     evaluation = evaluation_from_dict(data.get("evaluation"))
     verification = verification_from_dict(data.get("verification"))
+    body_space = body_space_from_dict(data.get("search"), rtab, robot, fluid.density)
     # everything the run will build, checked now rather than after the training: the voltage
     # table at the control rate (and, precomputed, the CPG's own grid)
     for dt in (sim.dt, min(sim.dt, 1e-3)) if mode == "precomputed" else (sim.dt,):
@@ -288,5 +301,8 @@ def resolve(data: dict) -> TrainConfig:
         table["evaluation"] = evaluation.to_dict()
     if verification != VerificationSettings():
         table["verification"] = verification.to_dict()
+    if body_space is not None:
+        table["search"] = {"body": body_space.to_dict(), "actuator_section": body_space.actuator_section,
+                           "mass": body_space.mass}
     return TrainConfig(name, table["description"], seed, episodes, robot, spec, spec.space, mode, rate, sim,
-                       fluid, opt_name, opt, reward, table, backend, evaluation, verification)
+                       fluid, opt_name, opt, reward, table, backend, evaluation, verification, Design(spec.space, body_space))

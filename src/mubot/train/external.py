@@ -52,6 +52,9 @@ def init_external(cfg: TrainConfig, run_dir: str | Path) -> Path:
     d = Path(run_dir)
     if d.exists() and any(d.iterdir()):
         raise ConfigError(f"--out: {d} exists and is not empty")
+    if cfg.design.body is not None:
+        raise ConfigError("search.body: a body search needs the simulator (mubot train): one robot cannot be rebuilt "
+                          "between measured rollouts; remove [search] body")
     cfg.make_optimizer()  # a refused optimiser (a missing extra, bad bounds) before any file
     with RunLock(d):
         write_atomic(d / "config.toml", cfg.to_toml())

@@ -12,7 +12,7 @@ import platform
 import time
 import tomllib
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from dataclasses import fields as dataclass_fields
 from datetime import datetime, timezone
 from pathlib import Path
@@ -27,6 +27,8 @@ from ..version import __version__
 from ..cpg import CPGRollout, Start, cpg_controller, cpg_rollout, gait_stats, write_cpg_toml
 from ..errors import ConfigError, RunDirError
 from ..optim import Optimizer, key_to_dict, new_key
+from ..robot import Robot
+from ..robot.design import constraints_at
 from ..sim import SimConfig
 from ..sim.config import whole_multiple
 from ..sim.io import write_joint_angles_csv, write_voltages_csv
@@ -55,6 +57,7 @@ class Evaluation:
     metrics: dict[str, np.ndarray]
     rollout: CPGRollout | None  # None when the rollouts ran elsewhere (Ray actors)
     t_diverged: np.ndarray  # s; where a rollout diverged, else NaN
+    refused: list[str | None] | None = None  # with a body search: why each row's body was refused (None: it was not)
 
 
 #: an episode's evaluator: (configuration, parameter vectors (B, d)) -> their Evaluation; the
@@ -65,23 +68,45 @@ Evaluator = Callable[["TrainConfig", np.ndarray], Evaluation]
 def evaluate(cfg: TrainConfig, X: np.ndarray, record: str = "minimal", sim: SimConfig | None = None) -> Evaluation:
     """Simulate the networks of the parameter vectors X (B, d) and score them, as ``[evaluation]``
     says: each from its K starts (their rewards and metrics aggregated; the rollout kept is each
-    vector's start 0, or its worst start under ``aggregate = "min"``) with the soft start."""
+    vector's start 0, or its worst start under ``aggregate = "min"``) with the soft start. With a
+    body search each row swims its own body; a body the rules of a robot file or a constraint
+    refuse is a penalised rollout (``divergence_penalty``, metrics 0, its reason in ``refused``),
+    simulated on the base robot only to keep the batch whole."""
     ev = cfg.evaluation
     k = ev.starts
     start = Start(ramp_s=ev.ramp_s)
+    X = np.atleast_2d(np.asarray(X, dtype=float))
+    bodies = cfg.design.bodies(X)
+    Xc = cfg.design.cpg_part(X)
     if k > 1:
         dz, pose = perturbed_starts(cfg.robot, n_cpg_states(cfg), k, ev.perturbation)
-        X = np.repeat(np.asarray(X, dtype=float), k, axis=0)
-        start = Start(ev.ramp_s, np.tile(dz, (X.shape[0] // k, 1)), np.tile(pose, (X.shape[0] // k, 1)))
-    roll = cpg_rollout(cfg.robot, cfg.space, X, sim or cfg.sim, mode=cfg.mode, control_rate=cfg.control_rate,
-                       fluid=cfg.fluid, record=record, start=start)
+        Xc = np.repeat(Xc, k, axis=0)
+        start = Start(ev.ramp_s, np.tile(dz, (Xc.shape[0] // k, 1)), np.tile(pose, (Xc.shape[0] // k, 1)))
+    variants = None if bodies is None else [(b.robot or cfg.robot, cfg.fluid) for b in bodies for _ in range(k)]
+    roll = cpg_rollout(cfg.robot, cfg.space, Xc, sim or cfg.sim, mode=cfg.mode, control_rate=cfg.control_rate,
+                       fluid=cfg.fluid, record=record, start=start, variants=variants)
     rec = roll.recording
     rewards, metrics = cfg.reward(rec), rec.metrics(cfg.reward.window(cfg.sim.duration))
     if k == 1:
-        return Evaluation(rewards, metrics, roll, rec.t_diverged)
-    rewards, metrics, rows = aggregate(rewards, metrics, k, ev.aggregate)
-    t_div = np.nanmin(np.where(np.isnan(rec.t_diverged), np.inf, rec.t_diverged).reshape(-1, k), axis=1)
-    return Evaluation(rewards, metrics, _rows_of(roll, rows), np.where(np.isinf(t_div), np.nan, t_div))
+        out = Evaluation(rewards, metrics, roll, rec.t_diverged)
+    else:
+        rewards, metrics, rows = aggregate(rewards, metrics, k, ev.aggregate)
+        t_div = np.nanmin(np.where(np.isnan(rec.t_diverged), np.inf, rec.t_diverged).reshape(-1, k), axis=1)
+        out = Evaluation(rewards, metrics, _rows_of(roll, rows), np.where(np.isinf(t_div), np.nan, t_div))
+    return _refused(cfg, out, bodies)
+
+
+def _refused(cfg: TrainConfig, ev: Evaluation, bodies: list | None) -> Evaluation:
+    """``ev`` with each refused body's rollout penalised: reward ``divergence_penalty``, metrics 0."""
+    if bodies is None:
+        return ev
+    ev.refused = [b.reason for b in bodies]
+    bad = np.array([b.robot is None for b in bodies])
+    if bad.any():
+        ev.rewards = np.where(bad, cfg.reward.divergence_penalty, ev.rewards)
+        ev.metrics = {key: (np.where(bad, False, v) if v.dtype == bool else np.where(bad, 0.0, v))
+                      for key, v in ev.metrics.items()}
+    return ev
 
 
 def n_cpg_states(cfg: TrainConfig) -> int:
@@ -94,7 +119,7 @@ def _rows_of(roll: CPGRollout, rows: np.ndarray) -> CPGRollout:
     rec = roll.recording
     keep = {f.name: getattr(rec, f.name) for f in dataclass_fields(rec)}
     for name in ("q", "qd", "z", "command", "voltage", "current", "torque", "energy", "max_abs_joint_angle",
-                 "diverged", "t_diverged"):
+                 "diverged", "t_diverged", "masses", "lengths"):
         if keep.get(name) is not None:
             keep[name] = keep[name][rows]
     z = roll.cpg_z[rows] if roll.cpg_z.shape[0] else roll.cpg_z
@@ -124,7 +149,12 @@ def _summary_of(ev: Evaluation, i: int = 0) -> dict[str, Any]:
         "final_y_m": float(m["final_y_m"][i]),
         "max_joint_angle_rad": float(m["max_joint_angle_rad"][i]),
         "diverged": bool(m["diverged"][i]),
+        "cost_of_transport_j_per_kg_m": _finite(m["cost_of_transport_j_per_kg_m"][i]),
     }
+
+
+def _finite(v: float) -> float | None:
+    return float(v) if np.isfinite(v) else None
 
 
 def _written(run_dir: Path) -> dict | None:
@@ -167,8 +197,8 @@ def _start(cfg: TrainConfig, run_dir: Path, opt: Optimizer, metrics: MetricsLog,
     write_atomic(run_dir / "config.toml", config_text)
     metrics.start()
     write_atomic(run_dir / "train.log", "")
-    ev0 = evaluate(cfg, cfg.space.defaults()[None])
-    initial = {"parameters": cfg.space.as_dict(cfg.space.defaults()), **_summary_of(ev0)}
+    ev0 = evaluate(cfg, cfg.design.defaults()[None])
+    initial = {"parameters": cfg.design.as_dict(cfg.design.defaults()), **_summary_of(ev0), **_body_of(cfg, cfg.design.defaults())}
     meta = {"versions": _versions(), "seed": cfg.seed, "sessions": [], "initial": initial}
     key = new_key(cfg.seed)
     return _Run(cfg, run_dir, opt, opt.init(key), key, 0, None, initial, meta, metrics)
@@ -176,7 +206,7 @@ def _start(cfg: TrainConfig, run_dir: Path, opt: Optimizer, metrics: MetricsLog,
 
 def _resume(cfg: TrainConfig, run_dir: Path, opt: Optimizer, metrics: MetricsLog) -> _Run:
     where = f"{run_dir}/checkpoint.json"
-    ck = checked_checkpoint(read_json(run_dir / "checkpoint.json"), where, cfg.space.dim)
+    ck = checked_checkpoint(read_json(run_dir / "checkpoint.json"), where, cfg.design.dim)
     migrated = check_identity(ck, cfg, where, written=_written(run_dir))
     _, state, key = checked_state(cfg, ck, where)
     if migrated is not ck:  # a checkpoint of an older schema: rewritten before config.toml is
@@ -205,7 +235,7 @@ def _update_best(best: dict | None, ep: int, r: np.ndarray, X: np.ndarray, m: di
 def _episode(run: _Run, ep: int) -> dict:
     """Ask, simulate, score, tell, log and checkpoint episode ``ep`` (0-based); returns progress."""
     cfg, opt = run.cfg, run.opt
-    names = cfg.space.names
+    names = cfg.design.names
     mu, sigma = opt.mean(run.state), opt.std(run.state)
     X, state_next = opt.ask(run.state, run.key)
     # the mean's rollout rides in the same batch: one more row costs next to nothing
@@ -219,7 +249,13 @@ def _episode(run: _Run, ep: int) -> dict:
         with run.log_path.open("a", encoding="utf-8") as fh:
             for i in div:
                 fh.write(f"episode {ep + 1}: rollout {i} diverged at t = {tdiv[i]:.4f} s; reward "
-                         f"{cfg.reward.divergence_penalty:g}; parameters {cfg.space.as_dict(X[i])}\n")
+                         f"{cfg.reward.divergence_penalty:g}; parameters {cfg.design.as_dict(X[i])}\n")
+    refused = [(i, why) for i, why in enumerate((both.refused or [])[:k]) if why]
+    if refused:
+        with run.log_path.open("a", encoding="utf-8") as fh:
+            for i, why in refused:
+                fh.write(f"episode {ep + 1}: rollout {i} body refused ({why}); reward {cfg.reward.divergence_penalty:g}; "
+                         f"body {cfg.design.body_values(X[i])}\n")
     run.best = _update_best(run.best, ep, r, X, m)
     state_next = opt.tell(state_next, X, r)
     row = {"episode": ep + 1, "rollouts": k, "reward_mean": r.mean(), "reward_std": r.std(), "reward_min": r.min(),
@@ -261,7 +297,7 @@ def train(cfg: TrainConfig, run_dir: Path, resume: bool = False, progress: Calla
 
 def _train(cfg: TrainConfig, run_dir: Path, resume: bool, progress: Callable[[dict], None] | None,
            evaluator: Evaluator, opt: Optimizer) -> dict:
-    metrics = MetricsLog(run_dir / "metrics.csv", _columns(cfg.space.names))
+    metrics = MetricsLog(run_dir / "metrics.csv", _columns(cfg.design.names))
     config_text = cfg.to_toml()
     t_start = time.perf_counter()
     run = _resume(cfg, run_dir, opt, metrics) if resume else _start(cfg, run_dir, opt, metrics, config_text)
@@ -285,11 +321,34 @@ def _train(cfg: TrainConfig, run_dir: Path, resume: bool, progress: Callable[[di
     return _finish(run, session, t_start)
 
 
+def _body_of(cfg: TrainConfig, x: np.ndarray) -> dict[str, Any]:
+    """With a body search, the body of vector ``x``: its values and the constraints active there."""
+    if cfg.design.body is None:
+        return {}
+    body = cfg.design.body.body(np.asarray(x, dtype=float)[cfg.space.dim:])
+    return {"body": body.values, "constraints": constraints_at(cfg.design.body, body)}
+
+
+def _write_bodies(cfg: TrainConfig, run_dir: Path, learned: np.ndarray, best: np.ndarray) -> Robot:
+    """robot.toml (the base body); with a body search robot_learned.toml (the learned mean's body)
+    and robot_best.toml (the best rollout's). Returns the robot the learned CPG swims in."""
+    (run_dir / "robot.toml").write_text(tomli_w.dumps(cfg.table["robot"]), encoding="utf-8")
+    if cfg.design.body is None:
+        return cfg.robot
+    robot = cfg.robot
+    for name, x in (("robot_learned.toml", learned), ("robot_best.toml", best)):
+        body = cfg.design.body.body(np.asarray(x, dtype=float)[cfg.space.dim:])
+        if body.table is not None:
+            (run_dir / name).write_text(tomli_w.dumps(body.table), encoding="utf-8")
+            robot = body.robot if name == "robot_learned.toml" else robot
+    return robot
+
+
 def _learned_parameters(cfg: TrainConfig, learned: np.ndarray) -> dict[str, Any]:
     """The learned means as a CPG file's [parameters] (one value, or a list per module), beside
     the parameters the search holds fixed (e.g. the wave CPG's u): the file is the whole CPG."""
     kinds: dict[str, list[float]] = {}
-    for name, v in cfg.space.as_dict(learned).items():
+    for name, v in cfg.space.as_dict(cfg.design.cpg_part(learned)).items():
         kinds.setdefault(name.rsplit("_", 1)[0] if cfg.space.layout == "per-module" else name, []).append(v)
     return {**cfg.cpg.to_table().get("parameters", {}), **{k: (v[0] if len(v) == 1 else v) for k, v in kinds.items()}}
 
@@ -331,8 +390,8 @@ def _finish(run: _Run, session: dict, t_start: float) -> dict:
     learned = opt.mean(run.state)
     ev = evaluate(cfg, learned[None], record="full", sim=_gait_config(cfg.sim))
     window = cfg.reward.window(cfg.sim.duration) or (cfg.sim.duration / 2, cfg.sim.duration)
-    final = {"parameters": cfg.space.as_dict(learned), "sigma": dict(zip(cfg.space.names, opt.std(run.state).tolist())),
-             **_summary_of(ev), "gait": gait_stats(ev.rollout.recording, 0, tuple(window))}
+    final = {"parameters": cfg.design.as_dict(learned), "sigma": dict(zip(cfg.design.names, opt.std(run.state).tolist())),
+             **_summary_of(ev), "gait": gait_stats(ev.rollout.recording, 0, tuple(window)), **_body_of(cfg, learned)}
     last = best["last_episode"]
     # the best rollout again, fully recorded, and its voltages at the control rate for the robot
     bx = np.asarray(best["parameters"])[None]
@@ -345,16 +404,16 @@ def _finish(run: _Run, session: dict, t_start: float) -> dict:
         "the rows of voltages.csv: what a CPG with joint-angle feedback saw, sampled", "a bench test feeds row k to the "
         "exported CPG's step (mubot export --which best): held over the period, the angles differ from what the in-loop CPG "
         "felt between samples, so outputs agree to ~0.1 V without feedback and drift apart within seconds with it"])
-    (run_dir / "robot.toml").write_text(tomli_w.dumps(cfg.table["robot"]), encoding="utf-8")
+    learned_robot = _write_bodies(cfg, run_dir, learned, bx[0])
     write_cpg_toml(run_dir / "cpg_best.toml", cfg.cpg, name=f"{cfg.name}-best",
                    description=f"the best rollout of {cfg.name}", parameters=_learned_parameters(cfg, bx[0]))
     best_out = {k: v for k, v in best.items() if k != "last_episode"}
-    write_json(run_dir / "best.json", {**best_out, "parameters": cfg.space.as_dict(bx), "evaluation": _summary_of(evb),
+    write_json(run_dir / "best.json", {**best_out, "parameters": cfg.design.as_dict(bx), "evaluation": _summary_of(evb), **_body_of(cfg, bx[0]),
                                        "note": "the rollout of highest reward; fastest_m_s is the fastest rollout seen"})
     write_cpg_toml(run_dir / "cpg_learned.toml", cfg.cpg, name=f"{cfg.name}-learned",
                    description=f"CPG learned by {cfg.name} ({cfg.episodes} episodes)", parameters=_learned_parameters(cfg, learned))
     # the answer checked: at dt/2 and dt/4, and from perturbed starts
-    verification = verify(Problem.of(cfg), learned, cfg.verification)
+    verification = verify(replace(Problem.of(cfg), robot=learned_robot), cfg.design.cpg_part(learned), cfg.verification)
     session["wall_time_s"] = time.perf_counter() - t_start
     session["finished"] = datetime.now(timezone.utc).isoformat(timespec="seconds")
     meta["episodes"] = cfg.episodes
@@ -363,7 +422,7 @@ def _finish(run: _Run, session: dict, t_start: float) -> dict:
     # final.json last: its presence (for this episode count) is what marks a run finished
     write_json(run_dir / "final.json", {"episodes": cfg.episodes, "initial": initial, "final": final,
                                         "window_s": cfg.reward.window(cfg.sim.duration), "improvement": _ratio(final["speed_m_s"], initial["speed_m_s"]),
-                                        "best_of_final_episode": {**last, "parameters": cfg.space.as_dict(np.asarray(last["parameters"]))},
+                                        "best_of_final_episode": {**last, "parameters": cfg.design.as_dict(np.asarray(last["parameters"]))},
                                         "verification": verification})
     return _run_summary(run, final, verification)
 

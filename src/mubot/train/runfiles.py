@@ -117,7 +117,7 @@ def checked_state(cfg: TrainConfig, ck: dict, where: str):
         raise RunDirError(f"{where}: {exc}") from None
     except (KeyError, TypeError, ValueError, IndexError, AttributeError) as exc:
         raise RunDirError(f"{where}: corrupt optimizer state ({exc.__class__.__name__}: {exc})") from None
-    d = cfg.space.dim
+    d = cfg.design.dim
     if np.shape(mean) != (d,) or np.shape(std) != (d,) or not (np.all(np.isfinite(mean)) and np.all(np.isfinite(std))):
         raise RunDirError(f"{where}: the optimizer state (mu, sigma) is not {d} finite parameters")
     return opt, state, key
@@ -168,7 +168,7 @@ class RunFiles:
     def parameters(self, which: str) -> tuple[dict[str, float], str]:
         """(parameters by name, label) of ``which`` (learned, best, best-final); an unfinished run
         answers from its checkpoint (the optimiser's current mean, the best rollouts so far)."""
-        names = self.cfg.space.names
+        names = self.cfg.design.names
         if which not in ("learned", "best", "best-final"):
             raise ValueError(f"which: expected one of learned, best, best-final; got {which!r}")
         if self.finished:
@@ -204,7 +204,7 @@ def open_run(run_dir: str | Path) -> RunFiles:
     """The run directory's files, each checked (see the module docstring)."""
     d = check_run_dir(run_dir, require=("config.toml", "metrics.csv", "meta.json"))
     cfg = load_run_config(d)
-    names = cfg.space.names
+    names = cfg.design.names
     metrics = read_metrics(d)
     missing = [c for c in (*METRIC_COLUMNS, *(f"mu_{n}" for n in names), *(f"sigma_{n}" for n in names)) if c not in metrics]
     if missing:

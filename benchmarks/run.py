@@ -14,7 +14,8 @@ warm-start (rollouts a simulated optimum saves on a mis-modelled stand-in robot)
 references (each task's best known gait in each parameter space, written to benchmarks/references.json),
 seeds (8 seeds of every training preset: median, IQR, worst, each run verified at a quarter of the
 step), thesis (what moves the Table 4-1 speed: the 20 Hz hold, the body values, the stop model, the time
-step). No NAME: the suites of minutes; ``all``: every one.
+step), morphology (body mass, tail and head shape, segment count against the learned speed and cost of
+transport, the gait re-learned per body; the co-designed body against mubot-5's best gait). No NAME: the suites of minutes; ``all``: every one.
 Timings are wall-clock on this machine; compare ratios within one run.
 """
 
@@ -48,6 +49,7 @@ SUITES = {
     "references": "references",
     "seeds": "bench_seeds",
     "thesis": "thesis_numbers",
+    "morphology": "morphology",
 }
 #: what a plain ``run.py`` runs: the suites of minutes (gaits and optimizers train for hours)
 DEFAULT = ("sim", "convergence", "phase", "train", "env", "modelling", "turning")

@@ -19,6 +19,7 @@ from mubot.errors import ConfigError
 from mubot.physics import Fluid
 from mubot.physics.model import model_for
 from mubot.robot import PRESETS, load_robot, robot_from_dict
+from mubot.report.run_report import load_run_rollout, make_report
 from mubot.robot.design import ACTUATOR_DEPTH_M, ACTUATOR_WIDTH_M, body_space_from_dict
 from mubot.sim import SimConfig, simulate, sine
 from mubot.train.config import apply_overrides, load_train_config, resolve
@@ -122,6 +123,11 @@ def test_learned_body_reproduces_the_run_in_simulate_and_loads_in_mujoco(tmp_pat
         assert got["mean_power_per_actuator_w"] == want["power_per_actuator_w"]
     assert set(final["final"]["body"]) == set(_cfg().design.body.names)
     assert "actuator_section" in final["final"]["constraints"] and "mass.neutral" in final["final"]["constraints"]["active"]
+    # the report draws the body before and after, from the rollout on the learned body
+    rep = make_report(d)
+    assert "body_outline.png" in rep["files"] and rep["summary"]["constraints active at the learned body"]
+    rr = load_run_rollout(d, "learned")
+    assert rr.rollout.recording.robot.segments == load_robot(str(d / "robot_learned.toml")).segments
     xml = tmp_path / "learned.xml"
     assert main(["robots", str(d / "robot_learned.toml"), "--export", "mjcf", "--out", str(xml)]) == 0
     model = mujoco.MjModel.from_xml_path(str(xml))

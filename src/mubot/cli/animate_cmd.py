@@ -70,7 +70,9 @@ def _rollout(args, progress, record_rate: float = 100.0):
     if src.is_dir():
         run = open_run(src)
         params, _ = run.parameters(args.which or "learned")
-        robot = load_robot(args.robot) if args.robot else run.cfg.robot
+        # a co-designed run's parameters include its body: the animation swims that body
+        body = run.cfg.design.robot_of(np.array([float(params[n]) for n in run.cfg.design.names]), run.cfg.robot)
+        robot = load_robot(args.robot) if args.robot else (body or run.cfg.robot)
         space, fluid, mode = run.cfg.space, run.cfg.fluid, run.cfg.mode
         ramp = run.cfg.evaluation.ramp_s  # the run's soft start: the rollout it scored from rest
         duration = args.duration or run.cfg.sim.duration

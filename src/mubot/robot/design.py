@@ -55,7 +55,8 @@ from .io import robot_from_dict
 from .model import END_SHAPES, Robot
 
 __all__ = ["BodySpace", "Body", "body_space_from_dict", "design_table", "CONTINUOUS", "CATEGORICAL",
-           "ACTUATOR_WIDTH_M", "ACTUATOR_DEPTH_M", "MASS_CONSTRAINTS", "FIN_THICKNESS_M", "TIP_RATIO", "constraints_at"]
+           "ACTUATOR_WIDTH_M", "ACTUATOR_DEPTH_M", "MASS_CONSTRAINTS", "FIN_THICKNESS_M", "TIP_RATIO", "constraints_at",
+           "on_bound"]
 
 #: the smallest section of a segment end that holds a joint's magnets and coil (module docstring), m
 ACTUATOR_WIDTH_M = 0.022
@@ -295,8 +296,27 @@ def constraints_at(space: BodySpace, body: Body, rel: float = 1e-3) -> dict[str,
            "width_active": bool(space.actuator_section and w <= ACTUATOR_WIDTH_M * (1 + rel)),
            "depth_active": bool(space.actuator_section and d <= ACTUATOR_DEPTH_M * (1 + rel))}
     out["actuator_section"] = act
+    out["on_bound"] = on_bound(space, body.values)
     out["active"] = [k for k, on in (("actuator_section.width", act["width_active"]), ("actuator_section.depth", act["depth_active"]),
                                      ("mass." + space.mass, out["mass"]["active"])) if on]
+    return out
+
+
+#: how near a bound (share of the box's width) a value counts as on it
+ON_BOUND = 0.005
+
+
+def on_bound(space: BodySpace, values: dict[str, Any]) -> dict[str, str]:
+    """The continuous body values within ON_BOUND of the box's width of a bound: ``lower`` or
+    ``upper``, with ``(actuator section)`` where that bound is the actuator's section (a physical
+    constraint, not the box's choice)."""
+    out = {}
+    for n, (lo, hi) in space.ranges.items():
+        v, tol = values[n], ON_BOUND * (hi - lo)
+        side = "lower" if v <= lo + tol else "upper" if v >= hi - tol else None
+        if side:
+            physical = side == "lower" and space.actuator_section and n in _SECTION and lo == _SECTION[n]
+            out[n] = side + (" (actuator section)" if physical else " (box)")
     return out
 
 

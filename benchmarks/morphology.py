@@ -1,0 +1,227 @@
+"""The morphology study (issue 27; thesis ch. 6): how body mass, the tail's shape, the head's shape
+and the segment count (5, 7, 9) change the best learned speed and cost of transport, the gait
+re-learned on every body, and the co-designed body (``codesign-trial1``) against the best gait
+known on the fixed mubot-5 body under the same constraints. Run: ``python benchmarks/run.py
+morphology`` (``--quick``: one seed, a few episodes); ``python benchmarks/morphology.py
+[--markdown] [--figures DIR]``.
+
+Every body is mubot-5 redesigned by ``mubot.robot.design`` (the law ``[search] body`` uses), one
+value changed at a time: ``mass_scale`` 0.5, 1, 2 (``mass = "free"``: ballast, the planar model
+ignores buoyancy), ``tail.shape`` and ``head.shape`` blunt, rounded, pointed (the tip's section 1,
+0.6, 0.3 of the joint's; the thesis's fluid model, form drag off), 5, 7, 9 segments of 32 mm. On
+each the travelling-wave CPG is learned from the preset's start by CMA-ES (``wave-trial1`` from
+rest, no soft start, one start) at a small budget, ``SEEDS`` seeds; each answer (the final mean)
+is re-simulated at a quarter of the step by the run's own verification. Runs are cached under
+``benchmarks/out/morphology/`` by a hash of their resolved configuration (a killed study resumes).
+
+The co-design rows: ``codesign-trial1`` at its own budget, and the same preset with the body held
+at mubot-5's (no ``[search] body``: the gait alone at the same budget), beside the best gait known
+on mubot-5 (``benchmarks/references.json`` through ``reference_data``)."""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import hashlib
+import json
+import os
+import sys
+import tempfile
+import tomllib
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+import reference_data  # noqa: E402
+from mubot.report.style import new_figure, save  # noqa: E402
+from mubot.robot import PRESETS as ROBOTS  # noqa: E402
+from mubot.robot import robot_from_dict  # noqa: E402
+from mubot.robot.design import BodySpace, design_table  # noqa: E402
+from mubot.train.config import load_train_config, resolve, set_values  # noqa: E402
+from mubot.train.loop import train  # noqa: E402
+from mubot.train.rundir import read_json  # noqa: E402
+
+OUT = Path(__file__).resolve().parent / "out" / "morphology"
+COMMAND = "python benchmarks/run.py morphology"
+#: seeds per body: fewer than the project's 8 for tables (the study's budget; the tables say so)
+SEEDS = (0, 1, 2, 3)
+#: the gait's budget per body: episodes x rollouts of CMA-ES
+EPISODES, ROLLOUTS = 20, 10
+#: the co-design rows' seeds (each a full codesign-trial1 run)
+CODESIGN_SEEDS = (0,)
+FACTORS = {
+    "body mass (mass_scale)": ("mass_scale", [0.5, 1.0, 2.0]),
+    "tail shape": ("tail.shape", ["blunt", "rounded", "pointed"]),
+    "head shape": ("head.shape", ["blunt", "rounded", "pointed"]),
+    "segment count": ("segments", [5, 7, 9]),
+}
+TOLERANCE = 0.01
+#: the factors' values that are mubot-5's own
+BASE_VALUES = {("mass_scale", 1.0), ("tail.shape", "blunt"), ("head.shape", "blunt"), ("segments", 5)}
+PLAIN = [("evaluation.starts", 1), ("evaluation.ramp_s", 0.0)]
+
+
+def body_table(key: str, value) -> dict:
+    """mubot-5 with one value changed (``segments``: that many 32 mm segments)."""
+    base_table = tomllib.loads(ROBOTS.source_text("mubot-5"))
+    if (key, value) in BASE_VALUES:  # mubot-5 itself: one body (and one cache entry) for every factor's base row
+        key, value = None, None
+    if key == "segments":
+        base_table = copy.deepcopy(base_table)
+        base_table["body"].update({"segments": value, "length_m": 0.032 * value})
+        key, value = None, None
+    base = robot_from_dict(copy.deepcopy(base_table))
+    space = BodySpace({}, {}, base_table, base, True, "free" if key == "mass_scale" else "neutral")
+    table = design_table(space, {} if key is None else {key: value})
+    table["name"] = f"mubot-{base.n_segments}" + ("" if key is None else f"-{key}-{value}")
+    table["description"] = ""
+    return table
+
+
+def _config(sets: list[tuple[str, object]], preset: str = "wave-trial1"):
+    return resolve(set_values(load_train_config(preset), sets))
+
+
+def _cached(cfg, tag: str) -> dict:
+    digest = hashlib.sha256(cfg.to_toml().encode()).hexdigest()[:12]
+    path = OUT / f"{tag}-{cfg.seed}-{digest}.json"
+    if path.is_file():
+        return json.loads(path.read_text())
+    with tempfile.TemporaryDirectory() as tmp:
+        summary = train(cfg, Path(tmp) / "run")
+        final = read_json(Path(tmp) / "run" / "final.json")
+        robot = (Path(tmp) / "run" / ("robot_learned.toml" if cfg.design.body else "robot.toml")).read_text()
+    fin = final["final"]
+    row = {"tag": tag, "seed": cfg.seed, "speed": summary["final_speed_m_s"], "reward": summary["final_reward"],
+           "cot": fin.get("cost_of_transport_j_per_kg_m"), "power": fin["power_per_actuator_w"],
+           "mass_kg": robot_from_dict(tomllib.loads(robot)).mass(), "wall_s": summary["wall_time_s"],
+           "verification": final["verification"], "body": fin.get("body"), "constraints": fin.get("constraints"),
+           "parameters": fin["parameters"], "robot_toml": robot}
+    OUT.mkdir(parents=True, exist_ok=True)
+    tmp_path = path.with_suffix(".tmp")
+    tmp_path.write_text(json.dumps(row))
+    os.replace(tmp_path, path)
+    return row
+
+
+def _budget(quick: bool) -> list[tuple[str, object]]:
+    return [("episodes", 3 if quick else EPISODES), ("optimizer.rollouts", 6 if quick else ROLLOUTS)]
+
+
+def factor_rows(quick: bool = False) -> list[dict]:
+    seeds = SEEDS[:1] if quick else SEEDS
+    rows = []
+    for factor, (key, values) in FACTORS.items():
+        for v in values:
+            table = body_table(key, v)
+            runs = [_cached(_config([("robot", table), *PLAIN, *_budget(quick), ("seed", s)]), f"{key}={v}") for s in seeds]
+            rows.append({"factor": factor, "value": v, "body": table["name"], "runs": runs})
+    return rows
+
+
+def codesign_rows(quick: bool = False) -> list[dict]:
+    seeds = CODESIGN_SEEDS
+    extra = [("episodes", 3), ("optimizer.rollouts", 6)] if quick else []
+    co = [_cached(_config([*extra, ("seed", s)], "codesign-trial1"), "codesign-trial1") for s in seeds]
+    fixed = []
+    for s in seeds:
+        data = load_train_config("codesign-trial1")
+        data.pop("search")
+        fixed.append(_cached(resolve(set_values(data, [*extra, ("seed", s)])), "codesign-trial1-fixed-body"))
+    return [{"factor": "co-design", "value": "codesign-trial1", "body": "learned", "runs": co},
+            {"factor": "co-design", "value": "same, body held at mubot-5", "body": "mubot-5", "runs": fixed}]
+
+
+def run(quick: bool = False) -> list[dict]:
+    return factor_rows(quick) + codesign_rows(quick)
+
+
+def _dt4(r: dict) -> float:
+    v = r["verification"]["speeds_m_s"]
+    return abs(v[0] - v[2]) / max(abs(v[2]), 1e-3)
+
+
+def cells(row: dict) -> dict:
+    runs = row["runs"]
+    spd = np.array([r["speed"] for r in runs])
+    cot = np.array([r["cot"] if r["cot"] is not None else np.inf for r in runs])
+    q = np.percentile(spd, [25, 50, 75])
+    c = np.percentile(cot, [25, 50, 75])
+    worst = int(np.argmin(spd))
+    moved = sum(_dt4(r) > TOLERANCE for r in runs)
+    return {"factor": row["factor"], "value": str(row["value"]), "n": str(len(runs)),
+            "speed": f"{q[1]:.4g} [{q[0]:.4g}–{q[2]:.4g}]", "worst": f"{spd[worst]:.4g} (seed {runs[worst]['seed']})",
+            "cot": f"{c[1]:.3g} [{c[0]:.3g}–{c[2]:.3g}]", "mass": f"{1e3 * np.median([r['mass_kg'] for r in runs]):.1f}",
+            "dt4": f"{100 * max(_dt4(r) for r in runs):.2g} %", "moved": f"{moved} of {len(runs)}"}
+
+
+COLUMNS = (("factor", "factor", 22), ("value", "value", 27), ("n", "seeds", 5), ("speed", "speed m/s: median [IQR]", 26),
+           ("worst", "worst (seed)", 16), ("cot", "CoT J/(kg m): median [IQR]", 26), ("mass", "mass g", 6),
+           ("dt4", "dt/4 max", 8), ("moved", ">1 % at dt/4", 12))
+
+
+def reference_line() -> str:
+    e = reference_data.entry("thesis-trial1")
+    return (f"best gait known on mubot-5 (benchmarks/references.json, {e['space']} space): {e['speed_m_s']:.4g} m/s, "
+            f"{e['speed_m_s_dt4']:.4g} at dt/4")
+
+
+def note(rows: list[dict]) -> str:
+    n = len(rows[0]["runs"]) if rows else 0
+    return (f"{n} seeds per body (fewer than the project's 8 for tables: the study's budget), the gait re-learned on each "
+            f"body by CMA-ES in {EPISODES} x {ROLLOUTS} rollouts; co-design rows: {len(CODESIGN_SEEDS)} seed(s) at "
+            f"codesign-trial1's own budget. Speed: the final mean's over 8-11 s; dt/4: its largest relative change at a "
+            f"quarter of the step; a row with runs moving > 1 % there is not a result. {reference_line()}.")
+
+
+def table(rows: list[dict]) -> str:
+    out = [" ".join(f"{h:<{w}}" for _, h, w in COLUMNS)]
+    out += [" ".join(f"{c[k]:<{w}}" for k, _, w in COLUMNS) for c in map(cells, rows)]
+    return "\n".join([*out, f"({note(rows)})"])
+
+
+def markdown(rows: list[dict]) -> str:
+    out = ["| " + " | ".join(h for _, h, _ in COLUMNS) + " |", "|" + " --- |" * len(COLUMNS)]
+    out += ["| " + " | ".join(c[k] for k, _, _ in COLUMNS) + " |" for c in map(cells, rows)]
+    return "\n".join(out)
+
+
+def figures(rows: list[dict], out_dir: Path) -> list[Path]:
+    """One figure per factor: each seed's learned speed and cost of transport against the value."""
+    paths = []
+    for factor in FACTORS:
+        sub = [r for r in rows if r["factor"] == factor]
+        fig, axes = new_figure(1, 2, width=8.0, height=3.0)
+        for ax, key, label in ((axes[0, 0], "speed", "learned speed (m/s)"), (axes[0, 1], "cot", "cost of transport (J/(kg m))")):
+            for i, r in enumerate(sub):
+                ys = [x[key] if x[key] is not None else np.nan for x in r["runs"]]
+                ax.plot(np.full(len(ys), i), ys, "o", color="C0", alpha=0.6)
+                ax.plot([i - 0.2, i + 0.2], [np.nanmedian(ys)] * 2, color="k")
+            ax.set_xticks(range(len(sub)), [str(r["value"]) for r in sub])
+            ax.set_ylabel(label)
+            ax.grid(True, alpha=0.3)
+        axes[0, 0].set_title(f"{factor}: gait re-learned per body")
+        path = out_dir / f"morphology_{FACTORS[factor][0].replace('.', '_')}.png"
+        save(fig, path)
+        paths.append(path)
+    return paths
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--markdown", action="store_true")
+    ap.add_argument("--figures", type=Path, help="write one figure per factor into this folder")
+    args = ap.parse_args(argv)
+    rows = run(args.quick)
+    print(markdown(rows) if args.markdown else table(rows))
+    if args.figures:
+        for p in figures(rows, args.figures):
+            print(p)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

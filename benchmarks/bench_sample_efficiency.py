@@ -32,7 +32,7 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
-from sample_efficiency import BEST_KNOWN, cache_tag, curve_of, median_hits, rollouts_to, run_curve, value_at  # noqa: E402
+from sample_efficiency import BEST_KNOWN, cache_tag, curve_of, median_hits, rollouts_to, run_curve, value_at, worst_hit  # noqa: E402
 
 OUT = Path(__file__).resolve().parent / "out" / "sample_efficiency"
 SEEDS = (0, 1, 2, 3, 4)
@@ -102,7 +102,7 @@ def table(rows: list[dict]) -> str:
         groups.setdefault((r["trial"], r["method"], r["noise"]), []).append(r)
     budget = max(r["budget"] for r in rows)
     head = (f"{'trial':<17} {'method':<10} {'noise':>5} {'answer to 50%':>14} {'answer to 80%':>14} {'answer to 90%':>14} "
-            f"{'best to 80%':>12} {'best to 90%':>12} {f'answer @{min(150, budget)}':>20} {f'answer @{budget}':>20} {f'best @{budget}':>20} {'s/batch':>8}")
+            f"{'worst to 90%':>12} {'best to 80%':>12} {'best to 90%':>12} {f'answer @{min(150, budget)}':>20} {f'answer @{budget}':>20} {f'best @{budget}':>20} {'s/batch':>8}")
     out = [head]
     for (trial, method, noise), runs in groups.items():
         ref = BEST_KNOWN[TRIALS[trial]]
@@ -114,11 +114,12 @@ def table(rows: list[dict]) -> str:
             v = np.array([value_at(c, key, n) for c in curves]) / ref
             return f"{np.median(v):.0%} ({v.min():.0%}–{v.max():.0%})"
 
-        out.append(f"{trial:<17} {method:<10} {noise:>5.0%} " + " ".join(f"{c:>14}" for c in cells[:3]) + " "
+        worst = worst_hit([rollouts_to(c, "rec", 0.9 * ref, budget) for c in curves], budget)
+        out.append(f"{trial:<17} {method:<10} {noise:>5.0%} " + " ".join(f"{c:>14}" for c in cells[:3]) + f" {worst:>12} "
                    + " ".join(f"{c:>12}" for c in cells[3:]) + f" {share('rec', min(150, budget)):>20} {share('rec', budget):>20} "
                    f"{share('best', budget):>20} {np.median([np.mean(r['ask_s']) for r in runs]):>8.2f}")
     out.append(f"(rollouts: median over {len(next(iter(groups.values())))} seeds, a miss counting as never, and how many "
-               f"seeds got there within {budget} rollouts; 'answer': the optimiser's mean re-simulated without noise, "
+               f"seeds got there within {budget} rollouts; worst: the last seed to get there; 'answer': the optimiser's mean re-simulated without noise, "
                f"'best': the true reward of the best measured rollout; @N: share of the best known after N rollouts, "
                f"median (min–max); best known: " + ", ".join(f"{t} {BEST_KNOWN[p]:.4g}" for t, p in TRIALS.items())
                + "; s/batch: ask + tell, wall-clock)")

@@ -2,10 +2,11 @@
 budget of rollouts and optional measurement noise, recording after every batch the true
 (noise-free) reward of what the optimiser would return and of the best measured rollout.
 
-The noise is what a physical robot's speed measurement adds: Gaussian, standard deviation
-``noise`` × the trial's best known reward, the same for every rollout (near the optimum, where
-the 80 % and 90 % marks lie, this is ``noise`` of the reward itself). The optimiser sees only
-the noisy rewards; the curves are scored on the true ones."""
+The noise is the tool's own (``[evaluation] noise``, :func:`mubot.train.evaluation.measured`, as
+``mubot train --set evaluation.noise=σ`` draws it): Gaussian, standard deviation ``noise`` × the
+trial's best known reward (``evaluation.noise_reference``), the same for every rollout (near the
+optimum, where the 80 % and 90 % marks lie, this is ``noise`` of the reward itself). The
+optimiser sees only the noisy rewards; the curves are scored on the true ones."""
 
 from __future__ import annotations
 
@@ -18,21 +19,24 @@ import reference_data
 
 from mubot.optim import new_key
 from mubot.train.config import apply_overrides, load_train_config, resolve
+from mubot.train.evaluation import measured
 from mubot.train.loop import evaluate
 
 #: best known rewards (noise-free), from benchmarks/references.json (``python benchmarks/run.py
-#: references``): for the thesis's CPG, the best in its parameter space (trial 1 and trial 2);
-#: for the travelling-wave CPG, trial 1's best gait known on this body in any parameter space (a
-#: sine commanded above the 15 V clip), so its 90 % mark is stricter than the thesis CPG's.
+#: references``), each the best gait known in the CPG's own parameter space: the thesis's CPG on
+#: trial 1 and trial 2, the travelling-wave CPG on trial 1 (issue 28's reference)
 BEST_KNOWN = {"thesis-trial1": reference_data.reward("thesis-trial1", "thesis"),
-              "wave-trial1": reference_data.reward("thesis-trial1"),
+              "wave-trial1": reference_data.reward("thesis-trial1", "wave"),
               "thesis-trial2": reference_data.reward("thesis-trial2", "thesis")}
+#: the cache files' version: runs written before the noise was the tool's own are not reused
+CACHE_VERSION = "v2"
 
 
 def run_curve(preset: str, sets: list[str], seed: int, budget: int, noise: float = 0.0, ref: float = 1.0,
               library: str | None = None) -> dict:
     """Train ``preset`` (with ``--set`` style ``sets``) for ``budget`` rollouts, the rewards the
-    optimiser sees carrying Gaussian noise of standard deviation ``noise`` × ``ref``; ``library``
+    optimiser sees carrying the tool's measurement noise (``evaluation.noise = noise``,
+    ``evaluation.noise_reference = ref``: standard deviation ``noise`` × ``ref``); ``library``
     (one of :data:`library_samplers.SAMPLERS`): that library's sampler over the box of the
     preset's BO instead of the preset's optimiser.
 
@@ -40,25 +44,26 @@ def run_curve(preset: str, sets: list[str], seed: int, budget: int, noise: float
     budget count as missed). Returns per batch: ``rollouts`` (cumulative), ``rec`` (true reward of ``opt.mean``, the
     optimiser's answer), ``best`` (true reward of the rollout of highest measured reward so
     far), and ``ask_s`` (seconds in ask + tell)."""
-    cfg = resolve(apply_overrides(load_train_config(preset), [*sets, f"seed={seed}"]))
+    cfg = resolve(apply_overrides(load_train_config(preset), [*sets, f"seed={seed}", f"evaluation.noise={noise!r}",
+                                                              f"evaluation.noise_reference={ref!r}"]))
     opt = cfg.make_optimizer() if library is None else library_samplers.make(library, cfg.make_optimizer(), seed)
     key = new_key(seed)
     state = opt.init(key)
-    noise_rng = np.random.default_rng([seed, int(round(noise * 1000)), 7])
-    n, best_measured, best_true = 0, -np.inf, -np.inf
+    n, episode, best_measured, best_true = 0, 0, -np.inf, -np.inf
     out: dict[str, list[float]] = {"rollouts": [], "rec": [], "best": [], "ask_s": []}
     while n < budget:
         t0 = time.perf_counter()
         X, state = opt.ask(state, key)
         t_ask = time.perf_counter() - t0
         r = evaluate(cfg, X).rewards
-        measured = r + noise * ref * noise_rng.standard_normal(r.shape)
+        episode += 1
+        seen = measured(r, cfg.evaluation, cfg.seed, episode)  # what mubot train's optimiser sees
         t0 = time.perf_counter()
-        state = opt.tell(state, X, measured)
+        state = opt.tell(state, X, seen)
         t_tell = time.perf_counter() - t0
-        i = int(np.argmax(measured))
-        if measured[i] > best_measured:
-            best_measured, best_true = float(measured[i]), float(r[i])
+        i = int(np.argmax(seen))
+        if seen[i] > best_measured:
+            best_measured, best_true = float(seen[i]), float(r[i])
         n += X.shape[0]
         out["rollouts"].append(n)
         out["rec"].append(float(evaluate(cfg, opt.mean(state)[None]).rewards[0]))
@@ -87,7 +92,7 @@ def value_at(curve: dict, key: str, n: float) -> float:
 
 def cache_tag(noise: float) -> str:
     """A noise level in a cache file's name: whole per mille, so 0.05 and 0.057 do not share a file."""
-    return f"n{round(noise * 1000):03d}"
+    return f"n{round(noise * 1000):03d}{CACHE_VERSION}"
 
 
 def median_hits(values: list[float | None]) -> str:
@@ -99,3 +104,8 @@ def median_hits(values: list[float | None]) -> str:
         med = float(np.median([v if v is not None else np.inf for v in values]))
         return f"{med:.0f} ({len(hit)}/{len(values)})"
     return f"— ({len(hit)}/{len(values)})"
+
+
+def worst_hit(values: list[float | None], budget: float) -> str:
+    """The rollouts of the last seed to reach a mark ('>budget' if one did not)."""
+    return f">{budget:.0f}" if any(v is None for v in values) else f"{max(values):.0f}"

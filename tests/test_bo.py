@@ -118,7 +118,7 @@ def test_corrupt_state_and_misuse():
 @pytest.mark.parametrize("table, message", [
     ({"rollouts": 0}, "optimizer.rollouts: must be >= 1"),
     ({"initial": 1}, "optimizer.initial: must be >= 2"),
-    ({"acquisition": "pi"}, "optimizer.acquisition: expected one of logei, ucb"),
+    ({"acquisition": "pi"}, "optimizer.acquisition: expected one of logei, nei, ucb"),
     ({"noise": "white"}, "optimizer.noise: expected one of fit, none"),
     ({"prior": "run"}, "optimizer.prior: expected one of bounds, mean"),
     ({"prior_width": 0}, "optimizer.prior_width: must be > 0"),

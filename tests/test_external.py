@@ -12,6 +12,7 @@ import pytest
 from mubot.cli.main import main
 from mubot.optim import key_to_dict, new_key
 from mubot.train.config import load_train_config, resolve
+from mubot.train.learn_status import rollouts_to_share
 from mubot.train.rundir import read_metrics
 
 SETS = ["--set", "optimizer.rollouts=5", "--set", "sim.duration_s=4.0"]
@@ -136,8 +137,13 @@ def test_learn_status_reports_the_model_and_the_stopping_rule(tmp_path, capsys):
     assert st["rollouts_used"] == 7 and st["episodes_done"] == 2 and st["best_measured_reward"] == max(told[:6])
     assert min(told[:6]) - 0.1 <= st["incumbent_mean"] <= max(told[:6]) + 0.1 and st["incumbent_std"] >= 0
     assert st["incumbent_mean"] <= st["predicted_optimum"] + 1e-9 and st["expected_improvement"] >= 0
+    # rollouts to 0.9 of the optimum: the gap over the expected improvement of a rollout, rounded up
+    gap = 0.9 * st["predicted_optimum"] - st["incumbent_mean"]
+    assert st["target_share"] == 0.9
+    assert st["rollouts_to_share"] == (0 if gap <= 0 else math.ceil(gap / st["expected_improvement"]))
     assert main(["learn", "status", str(d), "--until-share", f"{min(st['share'], 1.0)!r}", "--json"]) == 0
-    assert json.loads(capsys.readouterr().out)["stop"] is True
+    reached = json.loads(capsys.readouterr().out)
+    assert reached["stop"] is True and reached["rollouts_to_share"] == 0 and reached["target_share"] == min(st["share"], 1.0)
     assert main(["learn", "status", str(d)]) == 0 and "stop: no" in capsys.readouterr().out
     for argv, message in ((["learn", "status", str(d), "--until-share", "1.5"], "--until-share: must be <= 1"),
                           (["learn", "status", str(d), "--out", "x"], "give the run directory only"),
@@ -188,3 +194,12 @@ def test_replicates_re_measure_the_incumbent_and_are_told_as_such(tmp_path, caps
     assert main(["learn", "init", "--out", str(tmp_path / "bad"), "--set", "optimizer.name=bo", "--set", "optimizer.rollouts=3",
                  "--set", "optimizer.replicates=3"]) == 2
     assert "optimizer.replicates: must be <= 2" in capsys.readouterr().err
+
+
+def test_rollouts_to_share_is_the_gap_over_the_expected_improvement():
+    model = {"predicted_optimum": 4.0, "incumbent_mean": 3.0, "expected_improvement": 0.0625}
+    assert rollouts_to_share(model, 0.875) == 8  # (3.5 − 3.0) / 0.0625
+    assert rollouts_to_share(model, 0.9) == 10  # (3.6 − 3.0) / 0.0625 = 9.6, rounded up
+    assert rollouts_to_share(model, 0.75) == 0  # 3.0 is 75 % of 4.0 already
+    assert rollouts_to_share({**model, "expected_improvement": 0.0}, 0.9) is None
+    assert rollouts_to_share({k: math.nan for k in model}, 0.9) is None

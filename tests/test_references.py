@@ -18,6 +18,7 @@ from pathlib import Path
 import pytest
 
 from mubot.sim import SimConfig, simulate, sine
+from mubot.train.config import load_train_config
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "benchmarks"))
@@ -129,7 +130,9 @@ def test_docs_quote_the_references_as_the_file_has_them():
 def test_the_benchmarks_marks_are_the_files():
     refs = _refs()["mubot-5"]
     assert sample_efficiency.BEST_KNOWN == {"thesis-trial1": refs["thesis-trial1"]["spaces"]["thesis"]["reward"],
-                                           "wave-trial1": refs["thesis-trial1"]["reward"],
+                                           "wave-trial1": refs["thesis-trial1"]["spaces"]["wave"]["reward"],
                                            "thesis-trial2": refs["thesis-trial2"]["spaces"]["thesis"]["reward"]}
+    wave = refs["thesis-trial1"]["spaces"]["wave"]["reward"]
+    assert load_train_config("wave-trial1-bo")["evaluation"]["noise_reference"] == wave  # its noise: a share of it
     assert bench_warm_start.REAL_BEST_KNOWN == _refs()["mubot-5-stand-in"]["thesis-trial1"]["spaces"]["thesis"]["reward"]
     assert bench_warm_start.REAL == _refs()["mubot-5-stand-in"]["thesis-trial1"]["robot_sets"]

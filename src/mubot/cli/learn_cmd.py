@@ -50,6 +50,9 @@ def _status(args: argparse.Namespace) -> int:
         print(f"  predicted reward {res['incumbent_mean']:.4g} +- {res['incumbent_std']:.2g}; the model's optimum "
               f"{res['predicted_optimum']:.4g} (share {res['share']:.1%}); expected improvement of the next rollout "
               f"{res['expected_improvement']:.3g}")
+        n = res["rollouts_to_share"]
+        print(f"  to a share of {res['target_share']:g}: " + ("reached" if n == 0 else "no improvement expected" if n is None
+                                                          else f"about {n} more rollouts at that expected improvement (optimistic)"))
     print("  stop: " + ("; ".join(res["stop_reasons"]) if res["stop"] else "no"))
     return 0
 

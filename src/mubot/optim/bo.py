@@ -4,18 +4,28 @@ the physical robot, where each rollout costs minutes and its reward is noisy.
 
 The surrogate is scikit-learn's ``GaussianProcessRegressor``: a Matérn-5/2 kernel with one
 length scale per parameter (ARD) times a signal variance, plus a white-noise term whose level
-is fitted by maximum likelihood (``noise = "fit"``) or held at a tiny jitter (``"none"``, a
-deterministic simulator). It models the rewards after a monotone warp that compresses the
-tail below their median (a diverged rollout's −1 or trial 2's large penalties would otherwise
-set the kernel's scale) and standardisation.
+is fitted (``noise = "fit"``) or held at a tiny jitter (``"none"``, a deterministic simulator),
+by maximum likelihood or, with ``hyperprior = "dimension-scaled"``, a posteriori under
+BoTorch's priors (log length scales normal, mean √2 + ln(d)/2, σ √3; log noise variance, mean −4, σ 1;
+Hvarfner et al. 2024: :func:`.gp.map_optimizer`), which keep a few dozen noisy rewards from being
+explained by short length scales and no noise. It models the rewards after a monotone warp that
+compresses the tail below their median (a diverged rollout's −1 or trial 2's large penalties
+would otherwise set the kernel's scale) and standardisation.
 
-The acquisition is log expected improvement on the latent reward (the noise excluded) over the
-best *posterior mean* at an observed point, not over the best noisy observation: a lucky
-rollout does not set the bar (the "plug-in" EI for noisy objectives, Picheny et al. 2013), and
-the logarithm keeps its gradient alive far from the incumbent (Ament et al. 2023). A batch of
-``rollouts`` points is chosen one at a time by the Kriging believer (Ginsbourger et al. 2010):
-each chosen point joins the data with the posterior mean as its value, which leaves the mean
-untouched and shrinks the variance there, so the next point goes elsewhere.
+The acquisition (``acquisition``) is one of:
+
+- ``"logei"``: log expected improvement on the latent reward (the noise excluded) over the best
+  *posterior mean* at an observed point, not over the best noisy observation: a lucky rollout
+  does not set the bar (the "plug-in" EI for noisy objectives, Picheny et al. 2013); the
+  logarithm keeps its gradient alive far from the incumbent (Ament et al. 2023). A batch of
+  ``rollouts`` points is chosen one at a time by the Kriging believer (Ginsbourger et al. 2010):
+  each chosen point joins the data with the posterior mean as its value, which leaves the mean
+  untouched and shrinks the variance there, so the next point goes elsewhere.
+- ``"nei"``: log *noisy* expected improvement (Letham et al. 2019; BoTorch's qLogNEI in its
+  sequential-greedy form): the expected improvement integrated over the posterior of the latent
+  rewards at every observed point, by ``samples`` quasi-Monte-Carlo fantasies; within a batch each
+  chosen point joins every fantasy at a draw of its own (:class:`.gp.Fantasies`).
+- ``"ucb"``: the posterior mean plus ``beta`` standard deviations (Kriging believer batches).
 
 Search box and warm start: the GP works in the unit cube mapped onto the CPG's bounds
 (``prior = "bounds"``) or onto mean0 ± ``prior_width`` × sigma0, clipped to the bounds
@@ -40,13 +50,12 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
-from scipy.linalg import cho_solve, cholesky, solve_triangular
 from scipy.optimize import minimize
-from scipy.special import erfcx, log_ndtr
 from scipy.stats import qmc  # its rng= argument: SciPy >= 1.15 (the extra asks for it)
 
 from ..errors import ConfigError, check_bool, check_choice, check_int, check_number
 from .base import checked_batch, config_from_table, config_table
+from .gp import Fantasies, Posterior, log_h, map_optimizer
 
 try:  # an optional extra: the other optimisers run without it
     from sklearn.exceptions import ConvergenceWarning
@@ -58,8 +67,9 @@ except ImportError:  # pragma: no cover - exercised only where the extra is miss
 
 __all__ = ["BOConfig", "BayesOpt", "BOState", "bo_config_from_dict", "MISSING_EXTRA"]
 
-ACQUISITIONS = ("logei", "ucb")
+ACQUISITIONS = ("logei", "nei", "ucb")
 NOISES = ("fit", "none")
+HYPERPRIORS = ("none", "dimension-scaled")
 PRIORS = ("bounds", "mean")
 WARPS = ("log-below-median", "none")
 MISSING_EXTRA = 'optimizer.name: "bo" needs scikit-learn; install the extra: pip install "mubot[bo]"'
@@ -69,7 +79,6 @@ JITTER = 1e-6
 TR_INIT, TR_MAX, TR_MIN = 0.8, 1.6, 0.5**7
 #: a positive parameter is searched on a log scale when upper/lower is at least this
 LOG_SPAN = 10.0
-_LOG_SQRT_2PI = 0.5 * math.log(2.0 * math.pi)
 
 
 @dataclass(frozen=True)
@@ -92,6 +101,8 @@ class BOConfig:
     candidates: int = 1024  # random points scored per acquisition maximisation
     local_starts: int = 4  # of which the best are polished by L-BFGS-B
     replicates: int = 0  # rollouts of each batch after the design that re-measure the incumbent
+    samples: int = 64  # noisy EI: fantasies of the latent rewards at the observed points
+    hyperprior: str = "none"  # "dimension-scaled": the kernel fitted by MAP under BoTorch's priors (gp.map_optimizer)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "popsize", check_int(self.popsize, "optimizer.rollouts", minimum=1))  # 5.0 -> 5
@@ -113,6 +124,8 @@ class BOConfig:
         object.__setattr__(self, "local_starts", check_int(self.local_starts, "optimizer.local_starts", minimum=0, maximum=self.candidates))  # 5.0 -> 5
         object.__setattr__(self, "replicates", check_int(self.replicates, "optimizer.replicates", minimum=0,
                                                          maximum=self.popsize - 1))  # at least one new point a batch
+        check_choice(self.hyperprior, "optimizer.hyperprior", HYPERPRIORS)
+        object.__setattr__(self, "samples", check_int(self.samples, "optimizer.samples", minimum=1, maximum=4096))  # 5.0 -> 5
 
     def to_dict(self) -> dict[str, Any]:
         return config_table(self)
@@ -236,7 +249,7 @@ class BayesOpt:
         U = np.vstack([state.X, key.random((self.config.candidates, self._u0.size))])
         m_all, s_all = post.predict(U)
         m, sd = post.predict(state.X[state.incumbent][None])
-        ei = float(np.max(s_all * np.exp(_log_h((m_all - m[0]) / s_all)))) * scale
+        ei = float(np.max(s_all * np.exp(log_h((m_all - m[0]) / s_all)))) * scale
         best, inc = offset + scale * float(m_all.max()), offset + scale * float(m[0])
         return {"incumbent_mean": inc, "incumbent_std": float(sd[0]) * scale, "predicted_optimum": best,
                 "share": inc / best if best > 0 else math.nan, "expected_improvement": ei}
@@ -321,14 +334,16 @@ class BayesOpt:
     # --- the surrogate
     def _kernel(self, d: int):
         noise = ("fixed", JITTER) if self.config.noise == "none" else ((JITTER, self.config.noise_max), 1e-2)
-        return (ConstantKernel(1.0, (1e-2, 1e2)) * Matern(length_scale=np.full(d, 0.3), length_scale_bounds=(self.config.length_min, 1e1), nu=2.5)
+        longest = 1e1 if self.config.hyperprior == "none" else 1e2  # the dimension-scaled prior's median is ~10 at d = 7
+        return (ConstantKernel(1.0, (1e-2, 1e2)) * Matern(length_scale=np.full(d, 0.3), length_scale_bounds=(self.config.length_min, longest), nu=2.5)
                 + WhiteKernel(noise_level=noise[1], noise_level_bounds=noise[0]))
 
     def _fit(self, X: np.ndarray, y: np.ndarray, seed: int) -> GaussianProcessRegressor:
-        """The GP on the observations, its hyper-parameters fitted afresh by maximum likelihood
-        (restarts seeded by ``seed``)."""
+        """The GP on the observations, its hyper-parameters fitted afresh by maximum likelihood, or
+        a posteriori under ``hyperprior`` (restarts seeded by ``seed``)."""
+        opt = "fmin_l_bfgs_b" if self.config.hyperprior == "none" else map_optimizer(X.shape[1], self.config.noise == "fit")
         gp = GaussianProcessRegressor(self._kernel(X.shape[1]), alpha=1e-10, n_restarts_optimizer=self.config.restarts,
-                                      random_state=np.random.RandomState(seed))
+                                      random_state=np.random.RandomState(seed), optimizer=opt)
         with warnings.catch_warnings(), threadpool_limits(1):  # a length scale at its bound is information, not an error
             warnings.simplefilter("ignore", ConvergenceWarning)
             return gp.fit(X, self._transform(y))
@@ -355,38 +370,46 @@ class BayesOpt:
         sd = float(z.std())
         return float(z.mean()), (sd if sd > 0 else 1.0)
 
-    def _posterior(self, state: BOState) -> "_Posterior":
+    def _posterior(self, state: BOState) -> "Posterior":
         """The GP posterior at the state's hyper-parameters (theta: log signal variance, log
         length scales, then log noise variance unless it is held)."""
         d = state.X.shape[1]
         noise = JITTER if self.config.noise == "none" else float(np.exp(state.theta[1 + d]))
-        return _Posterior(state.X, self._transform(state.y), float(np.exp(state.theta[0])), np.exp(state.theta[1:1 + d]), noise)
+        return Posterior(state.X, self._transform(state.y), float(np.exp(state.theta[0])), np.exp(state.theta[1:1 + d]), noise)
 
     # --- the acquisition
     def _propose(self, state: BOState, k: int, fixed: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        """``k`` points by the Kriging believer, after the design points ``fixed`` of this batch."""
+        """``k`` points chosen one at a time after the design points ``fixed`` of this batch: each
+        joins the model before the next is chosen (the Kriging believer for log EI and UCB, a draw
+        per fantasy for noisy EI)."""
         if state.theta is None:  # no data yet (an initial design smaller than a batch): more of the box
             return rng.random((k, self._u0.size))
         post = self._posterior(state)
-        best = float(np.max(post.mean(state.X)))
+        nei = self.config.acquisition == "nei"
+        model = Fantasies.draw(post, self.config.samples, rng) if nei else (post, float(np.max(post.mean(state.X))))
         box = self._region(state)
         out: list[np.ndarray] = []
         with threadpool_limits(1):  # BLAS threads cost more than they save on matrices of a few hundred
             for j in range(fixed.shape[0] + k):
-                u = fixed[j] if j < fixed.shape[0] else self._maximise(post, best, rng, box)
+                u = fixed[j] if j < fixed.shape[0] else self._maximise(post if nei else model[0], self._scorer(model), rng, box)
                 if j >= fixed.shape[0]:
                     out.append(u)
-                m = float(post.mean(u[None])[0])
-                post = post.believe(u, m)  # the mean stays, the variance at u shrinks to the noise
-                best = max(best, m)
+                model = model.extend(u, rng.standard_normal(self.config.samples)) if nei else _believe(*model, u)
         return np.array(out)
 
-    def _acquisition(self, post: "_Posterior", best: float, U: np.ndarray) -> np.ndarray:
+    def _scorer(self, model):
+        """The acquisition as a function of U (m, d): log NEI of the fantasies, or log EI (UCB) of
+        (posterior, bar), standardised units."""
+        if isinstance(model, Fantasies):
+            return lambda U: model.log_nei(U, self.config.xi)
+        return lambda U: self._acquisition(*model, U)
+
+    def _acquisition(self, post: "Posterior", best: float, U: np.ndarray) -> np.ndarray:
         """Log EI (or UCB) of the latent reward at U (m, d), standardised units."""
         m, s = post.predict(U)
         if self.config.acquisition == "ucb":
             return m + self.config.beta * s
-        return _log_h((m - best - self.config.xi) / s) + np.log(s)
+        return log_h((m - best - self.config.xi) / s) + np.log(s)
 
     def _region(self, state: BOState) -> tuple[np.ndarray, np.ndarray]:
         """Where the acquisition is maximised: the unit cube, or the trust region around the
@@ -399,10 +422,9 @@ class BayesOpt:
         c = state.X[state.incumbent]
         return np.clip(c - state.tr[0] * w / 2, 0.0, 1.0), np.clip(c + state.tr[0] * w / 2, 0.0, 1.0)
 
-    def _maximise(self, post: "_Posterior", best: float, rng: np.random.Generator,
-                  box: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
-        """Random candidates in ``box`` (half uniform, half around the five best points there),
-        the best few polished by L-BFGS-B."""
+    def _maximise(self, post: "Posterior", score, rng: np.random.Generator, box: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+        """The maximiser of ``score`` over random candidates in ``box`` (half uniform, half around
+        the five observed points of highest posterior mean there), the best few polished by L-BFGS-B."""
         c = self.config
         d = self._u0.size
         lo, hi = box
@@ -412,46 +434,22 @@ class BayesOpt:
         n_near = c.candidates // 2
         near = np.clip(top[rng.integers(0, top.shape[0], n_near)] + 0.05 * (hi - lo) * rng.standard_normal((n_near, d)), lo, hi)
         U = np.vstack([lo + rng.random((c.candidates - n_near, d)) * (hi - lo), near])
-        a = self._acquisition(post, best, U)
+        a = score(U)
         order = np.argsort(-a, kind="stable")
         bu, ba = U[order[0]], float(a[order[0]])
         for i in order[:c.local_starts]:
-            res = minimize(lambda u: -float(self._acquisition(post, best, u[None])[0]), U[i], method="L-BFGS-B",
+            res = minimize(lambda u: -float(score(u[None])[0]), U[i], method="L-BFGS-B",
                            bounds=list(zip(lo, hi)), options={"maxiter": 30})
             if np.isfinite(res.fun) and -res.fun > ba:
                 bu, ba = np.clip(res.x, lo, hi), -float(res.fun)
         return bu
 
 
-class _Posterior:
-    """A GP posterior with a Matérn-5/2 ARD kernel at fixed hyper-parameters (scikit-learn's
-    kernel, evaluated here: its ``predict`` costs ~0.2 ms a call in input checks, and the
-    acquisition's maximisation makes thousands of calls)."""
-
-    def __init__(self, X: np.ndarray, z: np.ndarray, signal: float, lengths: np.ndarray, noise: float):
-        self.X, self.z, self.signal, self.lengths, self.noise = X, z, signal, lengths, noise
-        K = self._k(X, X) + (noise + 1e-10) * np.eye(X.shape[0])
-        self.L = cholesky(K, lower=True)
-        self.alpha = cho_solve((self.L, True), z)
-
-    def _k(self, A: np.ndarray, B: np.ndarray) -> np.ndarray:
-        diff = (A[:, None, :] - B[None, :, :]) / self.lengths
-        r = math.sqrt(5.0) * np.sqrt(np.sum(diff * diff, axis=-1))
-        return self.signal * (1.0 + r + r * r / 3.0) * np.exp(-r)
-
-    def mean(self, U: np.ndarray) -> np.ndarray:
-        return self._k(U, self.X) @ self.alpha
-
-    def predict(self, U: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(mean, standard deviation of the latent function) at U (m, d)."""
-        Ks = self._k(U, self.X)
-        v = solve_triangular(self.L, Ks.T, lower=True)
-        var = self.signal - np.sum(v * v, axis=0)
-        return Ks @ self.alpha, np.sqrt(np.maximum(var, 1e-18))
-
-    def believe(self, u: np.ndarray, value: float) -> "_Posterior":
-        """The posterior with u observed at ``value`` (the Kriging believer's fantasy)."""
-        return _Posterior(np.vstack([self.X, u[None]]), np.append(self.z, value), self.signal, self.lengths, self.noise)
+def _believe(post: "Posterior", best: float, u: np.ndarray) -> tuple["Posterior", float]:
+    """The Kriging believer: u joins at its posterior mean (the mean stays, the variance at u
+    shrinks to the noise), which may raise the bar."""
+    m = float(post.mean(u[None])[0])
+    return post.believe(u, m), max(best, m)
 
 
 def _measured_twice(X: np.ndarray) -> np.ndarray:
@@ -467,18 +465,3 @@ def _first_bad(bad: np.ndarray, what: str, *values: np.ndarray) -> None:
         i = int(np.flatnonzero(bad)[0])
         got = ", ".join(f"{float(v[i])!r}" for v in values)
         raise ConfigError(f"optimizer: parameter {i}: {what} (got {got})")
-
-
-def _log_h(z: np.ndarray) -> np.ndarray:
-    """log(φ(z) + z Φ(z)), the expected improvement of a unit Gaussian over z, without underflow:
-    directly for z > −1, else through the scaled complementary error function (Mills ratio)."""
-    z = np.asarray(z, dtype=float)
-    out = np.empty_like(z)
-    hi = z > -1.0
-    zh = z[hi]
-    out[hi] = np.log(np.exp(-0.5 * zh**2 - _LOG_SQRT_2PI) + zh * np.exp(log_ndtr(zh)))
-    zl = z[~hi]
-    # φ(z)(1 + z Φ(z)/φ(z)), Φ(z)/φ(z) = √(π/2) erfcx(−z/√2); the bracket stays in (0, 1)
-    bracket = 1.0 + zl * math.sqrt(math.pi / 2.0) * erfcx(-zl / math.sqrt(2.0))
-    out[~hi] = -0.5 * zl**2 - _LOG_SQRT_2PI + np.log(np.maximum(bracket, 1e-300))
-    return out

@@ -1,8 +1,15 @@
 """``mubot learn status``: where a learn run stands, for the person at the tank: rollouts used of
 the budget, the incumbent (the optimiser's answer) and, for Bayesian optimisation, the model's
 view of it — its predicted reward and uncertainty, the predicted optimum and the incumbent's share
-of it, the expected improvement of the next rollout — and the stopping rule: stop when the share
-reaches ``until_share`` (BO only: the other optimisers have no model) or the budget is spent."""
+of it, the expected improvement of the next rollout, and an estimate of the rollouts still needed
+to reach a target share (``until_share``, or 0.9) — and the stopping rule: stop when the share
+reaches ``until_share`` (BO only: the other optimisers have no model) or the budget is spent.
+
+The estimate (``rollouts_to_share``) divides what the incumbent lacks of the target, target ×
+predicted optimum − incumbent's predicted reward, by the expected improvement of the next rollout
+(reward units), rounded up: the rollouts needed if each kept improving the incumbent by that much.
+It is optimistic (the expected improvement shrinks as the model learns the optimum's
+neighbourhood), 0 once the share is reached, and None where the model expects no improvement."""
 
 from __future__ import annotations
 
@@ -16,7 +23,23 @@ from ..errors import ConfigError, check_number
 from .external import _load
 from .rundir import RunLock
 
-__all__ = ["learn_status"]
+__all__ = ["learn_status", "rollouts_to_share"]
+
+#: the target share of ``rollouts_to_share`` when no ``until_share`` is given
+DEFAULT_TARGET = 0.9
+
+
+def rollouts_to_share(model: dict[str, float], target: float) -> int | None:
+    """Rollouts still needed for the incumbent's predicted reward to reach ``target`` × the
+    predicted optimum, at the expected improvement of the next rollout (see the module docstring)."""
+    best = model.get("predicted_optimum", math.nan)
+    gap = target * best - model.get("incumbent_mean", math.nan)
+    ei = model.get("expected_improvement", math.nan)
+    if not math.isfinite(gap):
+        return None
+    if gap <= 1e-12 * abs(best):  # reached (a share told back as the target rounds both ways)
+        return 0
+    return int(math.ceil(gap / ei)) if math.isfinite(ei) and ei > 0 else None
 
 
 def learn_status(run_dir: str | Path, until_share: float | None = None) -> dict[str, Any]:
@@ -35,6 +58,9 @@ def learn_status(run_dir: str | Path, until_share: float | None = None) -> dict[
     used = (ck["rollouts_done"] if ck else 0) + told
     model = opt.summary(state, np.random.default_rng([cfg.seed, done])) if is_bo else {}
     share = model.get("share", math.nan)
+    target = DEFAULT_TARGET if until_share is None else until_share
+    if is_bo:
+        model.update(target_share=target, rollouts_to_share=rollouts_to_share(model, target))
     reasons = []
     if used >= budget:
         reasons.append(f"the budget of {budget} rollouts is spent")

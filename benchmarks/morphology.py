@@ -46,7 +46,7 @@ from mubot.train.rundir import read_json  # noqa: E402
 OUT = Path(__file__).resolve().parent / "out" / "morphology"
 COMMAND = "python benchmarks/run.py morphology"
 #: seeds per body: fewer than the project's 8 for tables (the study's budget; the tables say so)
-SEEDS = (0, 1, 2, 3)
+SEEDS = (0, 1, 2)
 #: the gait's budget per body: episodes x rollouts of CMA-ES
 EPISODES, ROLLOUTS = 20, 10
 #: the co-design rows' seeds (each a full codesign-trial1 run)
@@ -135,7 +135,8 @@ def codesign_rows(quick: bool = False) -> list[dict]:
 
 
 def run(quick: bool = False) -> list[dict]:
-    return factor_rows(quick) + codesign_rows(quick)
+    co = codesign_rows(quick)  # first: the study's headline, cached before the factors' runs
+    return factor_rows(quick) + co
 
 
 def _dt4(r: dict) -> float:

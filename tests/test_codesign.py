@@ -9,12 +9,14 @@ from __future__ import annotations
 import json
 import math
 import tomllib
+from pathlib import Path
 
 import mujoco
 import numpy as np
 import pytest
 
 from mubot.cli.main import main
+from mubot.cluster.sweep import load_sweep
 from mubot.errors import ConfigError
 from mubot.physics import Fluid
 from mubot.physics.model import model_for
@@ -25,6 +27,7 @@ from mubot.sim import SimConfig, simulate, sine
 from mubot.train.config import apply_overrides, load_train_config, resolve
 from mubot.train.loop import Interrupted, evaluate, train
 
+REPO = Path(__file__).resolve().parents[1]
 SMALL = ["episodes=4", "optimizer.rollouts=6", "sim.duration_s=2.0",
          'reward={terms = [{type = "forward_velocity", weight = 0.01, window = [1.0, 2.0]}]}']
 SAME = ("config.toml", "metrics.csv", "checkpoint.json", "best.json", "final.json", "cpg_learned.toml",
@@ -128,6 +131,12 @@ def test_learned_body_reproduces_the_run_in_simulate_and_loads_in_mujoco(tmp_pat
     assert "body_outline.png" in rep["files"] and rep["summary"]["constraints active at the learned body"]
     rr = load_run_rollout(d, "learned")
     assert rr.rollout.recording.robot.segments == load_robot(str(d / "robot_learned.toml")).segments
+    # mubot animate swims the learned body too: its speed is simulate's on robot_learned.toml
+    assert main(["simulate", "--robot", str(d / "robot_learned.toml"), "--cpg", str(d / "cpg_learned.toml"), "--duration", "2",
+                 "--window", "0,2", "--json"]) == 0
+    whole = json.loads(capsys.readouterr().out)["mean_forward_speed_m_s"]
+    assert main(["animate", str(d), "--fps", "2", "--out", str(tmp_path / "swim.gif"), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["mean_forward_speed_m_s"] == whole
     xml = tmp_path / "learned.xml"
     assert main(["robots", str(d / "robot_learned.toml"), "--export", "mjcf", "--out", str(xml)]) == 0
     model = mujoco.MjModel.from_xml_path(str(xml))
@@ -174,3 +183,10 @@ def test_bad_search_body_input_is_one_line_exit_2(tmp_path, capsys, setting, mes
     err = capsys.readouterr().err.strip()
     assert message in err and "\n" not in err
     assert not out.exists()
+
+
+def test_the_pareto_sweep_resolves_one_budget_a_point():
+    points = load_sweep(REPO / "examples" / "codesign-pareto.toml").points()
+    budgets = [resolve(p.table).reward.terms[1].target for p in points]
+    assert budgets == [0.5, 1.0, 2.0, 4.0, 8.0]
+    assert all(resolve(p.table).design.body is not None for p in points)

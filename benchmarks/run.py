@@ -8,6 +8,7 @@ search on both trials, two budgets, four seeds: hours), cluster (an episode's ro
 actors against this process), tune (30 Optuna trials on trial 1 against the thesis preset),
 turning (steering asymmetry against turn rate and radius; the heading controller's step response),
 perf (the performance table of docs/results.md: trial 1 warm and cold, against MuJoCo, B = 1,000, animate),
+step (the step's cost by part, this tree against a baseline commit, in one run),
 sample-efficiency (BO against CMA-ES, PGPE and random at a physical robot's budget, with noise),
 warm-start (rollouts a simulated optimum saves on a mis-modelled stand-in robot), tracking
 (mubot track on synthetic tank videos against the simulator's own trajectory),
@@ -43,6 +44,7 @@ SUITES = {
     "tune": "bench_tune",
     "turning": "bench_turning",
     "perf": "bench_perf",
+    "step": "bench_step",
     "sample-efficiency": "bench_sample_efficiency",
     "warm-start": "bench_warm_start",
     "tracking": "bench_tracking",

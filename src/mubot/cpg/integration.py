@@ -17,6 +17,7 @@ from ..errors import ConfigError, DivergenceError
 from ..physics.fluid import Fluid
 from ..robot import Robot, load_robot
 from ..sim import Recording, SimConfig, simulate
+from ..sim.rollout import in_chunks
 from ..sim.controllers import ControllerBatch, matsuoka, schedule
 from .network import MatsuokaNetwork, ModularNetwork, OriginalNetwork, compile_networks
 from .params import ParameterSpace
@@ -74,7 +75,11 @@ def integrate(networks: Network | list[Network], duration: float, dt: float = 1e
     T = cfg.n_records + 1
     out_z = np.zeros((len(gen), T, z0.shape[1]))
     out_v = np.zeros((len(gen), T, gen[0].n_outputs))
-    matsuoka.integrate_network(rows, z0, dt, cfg.n_records, cfg.steps_per_record, out_z, out_v)
+
+    def chunk(s: slice) -> None:
+        matsuoka.integrate_network(rows[s], z0[s], dt, cfg.n_records, cfg.steps_per_record, out_z[s], out_v[s])
+
+    in_chunks(len(gen), None, chunk)  # each network alone: the same numbers whatever the split
     if not np.all(np.isfinite(out_z)):
         raise DivergenceError("cpg: the network diverged (non-finite state); check τ and the weights")
     modules = {n.modules for n in nets if isinstance(n, ModularNetwork)}
@@ -174,5 +179,8 @@ def cpg_rollout(robot: Robot | str, space: ParameterSpace, vectors: np.ndarray, 
     ctrl = precomputed_controller(nets, robot.n_joints, config.duration, control_rate=control_rate, dt=dt,
                                   ramp_s=start.ramp_s, dz=start.dz)
     rec = simulate(robot, ctrl, config, fluid=fluid, record=record, initial=initial, variants=variants)
+    if rec.z is None:  # a minimal record keeps no controller states (as in the loop): no second solve
+        empty = np.zeros((rec.batch, 0, 0))
+        return CPGRollout(rec, rec.t, empty, empty, mode)
     traj = integrate(nets, config.duration, dt=dt, record_rate=config.record_rate, dz=start.dz)
     return CPGRollout(rec, traj.t, traj.z, traj.voltage * soft_start(traj.t, start.ramp_s)[None, :, None], mode)

@@ -63,7 +63,7 @@ _I = nb.int64
 _F = nb.float64
 
 
-@jit(nb.void(_A2, _I, _A1, _I, _F, _I, _A1, _A1, _A1, _A1, _I, _A2, _I, _A2, _A2, _A2))
+@jit(inline=True)
 def _deriv(P, kind, row, steps_per_cmd, t, step, q, qd, z, lock, release, S, r, W, M, SS):  # pragma: no cover
     """Stage derivative r (0..3) of (q, q̇, z, E) into the rows R_K1x + r of S."""
     nj = q.shape[0] - 3

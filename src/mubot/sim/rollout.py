@@ -29,7 +29,7 @@ from .controllers import SCHEDULE, ControllerBatch
 from .recording import Recording
 from .state import Records, State
 
-__all__ = ["simulate", "advance", "steps_per_command"]
+__all__ = ["simulate", "advance", "steps_per_command", "in_chunks"]
 
 RECORD_MODES = ("full", "minimal")
 
@@ -62,6 +62,22 @@ _THREADS = _Threads()
 def _n_threads(threads: int | None, batch: int) -> int:
     n = threads if threads is not None else (os.cpu_count() or 1)
     return max(1, min(n, batch))
+
+
+def in_chunks(batch: int, threads: int | None, work: Callable[[slice], None]) -> None:
+    """Call ``work`` on contiguous slices covering range(batch), over the thread pool (``threads``;
+    None: one per CPU). For compiled code that releases the GIL and treats each item alone, so the
+    result does not depend on the split."""
+    nt = _n_threads(threads, batch)
+    # more chunks than threads: items differ in cost (impacts), the pool balances the load
+    n_chunks = 1 if nt == 1 else min(batch, 4 * nt)
+    bounds = np.linspace(0, batch, n_chunks + 1).round().astype(int)
+    if nt == 1:
+        work(slice(0, batch))
+        return
+    pool = _THREADS.get(nt)
+    for f in [pool.submit(work, slice(bounds[i], bounds[i + 1])) for i in range(n_chunks)]:
+        f.result()
 
 
 def steps_per_command(controller: ControllerBatch, dt: float) -> int:
@@ -114,23 +130,12 @@ def _run(robot: Robot, fluid: Fluid, controller: ControllerBatch, state: State, 
     P = _tables(robot, fluid, controller.batch, variants)
     rows = np.ascontiguousarray(controller.rows, dtype=np.float64)
     spc = steps_per_command(controller, dt)
-    b = rows.shape[0]
-    nt = _n_threads(threads, b)
-    # more chunks than threads: rollouts differ in cost (impacts), the pool balances the load
-    n_chunks = 1 if nt == 1 else min(b, 4 * nt)
-    bounds = np.linspace(0, b, n_chunks + 1).round().astype(int)
 
-    def chunk(i: int) -> None:
-        s = slice(bounds[i], bounds[i + 1])
+    def chunk(s: slice) -> None:
         kernel.rollout_batch(P[s], controller.kind, rows[s], spc, dt, n_records, steps_per_record,
                              State(*(a[s] for a in state)), Records(*(a[s] for a in records)))
 
-    if nt == 1:
-        chunk(0)
-        return
-    pool = _THREADS.get(nt)
-    for f in [pool.submit(chunk, i) for i in range(n_chunks)]:
-        f.result()
+    in_chunks(rows.shape[0], threads, chunk)
 
 
 def _pieces(n: int, k: int) -> list[tuple[int, int]]:

@@ -114,14 +114,16 @@ def derivative(row, z, phi, zd):  # pragma: no cover - compiled
     n = int(row[0])
     nj = int(row[1])
     o_tr, o_ta, o_b, o_s, o_c, o_f, _, _, _ = offsets(n, nj)
+    # zero weights skipped (a branch of a fixed pattern: predicted), y_j = max(0, x_j) taken
+    # without a branch on the state (mispredicted each time a neuron switches): a silent neuron's
+    # term adds an exact zero, so the sums are those that skip it
     for i in range(n):
         acc = row[o_s + i] - z[i] - row[o_b + i] * z[n + i]
         for j in range(n):
             c = row[o_c + i * n + j]
             if c != 0.0:
                 xj = z[j]
-                if xj > 0.0:
-                    acc -= c * xj
+                acc -= c * (xj if xj > 0.0 else 0.0)
         for k in range(nj):
             f = row[o_f + i * nj + k]
             if f != 0.0:
@@ -140,12 +142,11 @@ def command(row, z, V):  # pragma: no cover - compiled
     o_o = offsets(n, nj)[6]
     for k in range(nj):
         acc = 0.0
-        for j in range(n):
+        for j in range(n):  # as in derivative
             g = row[o_o + k * n + j]
             if g != 0.0:
                 xj = z[j]
-                if xj > 0.0:
-                    acc += g * xj
+                acc += g * (xj if xj > 0.0 else 0.0)
         V[k] = acc
 
 

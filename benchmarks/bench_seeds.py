@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from mubot.train.config import apply_overrides, load_train_config, resolve
-from mubot.train.loop import train
+from mubot.train.loop import evaluate, train
 from mubot.train.rundir import read_json
 
 SEEDS = tuple(range(8))
@@ -69,12 +69,22 @@ def _key(spec: str, seed: int) -> tuple[Path, object]:
     return OUT / f"{tag}-{seed}-{digest}.json", cfg
 
 
+def _cached_path(path: Path) -> Path | None:
+    """The cached run of ``path``'s seed and configuration hash, under whichever row name it was
+    trained (a preset's earlier configuration is found by the overrides that restore it)."""
+    if path.is_file():
+        return path
+    suffix = "-".join(path.name.rsplit("-", 2)[-2:])
+    return next(iter(sorted(OUT.glob(f"*-{suffix}"))), None) if OUT.is_dir() else None
+
+
 def run_one(spec: str, seed: int) -> dict:
     """One training (cached): its final mean's reward, speed, parameters and gait, the learned CPG
     file and its verification block."""
     path, cfg = _key(spec, seed)
-    if path.is_file():
-        return json.loads(path.read_text())
+    found = _cached_path(path)
+    if found is not None:
+        return json.loads(found.read_text())
     with tempfile.TemporaryDirectory() as tmp:
         run_dir = Path(tmp) / "run"
         summary = train(cfg, run_dir)
@@ -97,8 +107,8 @@ def run_one(spec: str, seed: int) -> dict:
 
 def cached(spec: str, seed: int) -> dict | None:
     """The cached run of (spec, seed), or None (nothing is trained)."""
-    path = _key(spec, seed)[0]
-    return json.loads(path.read_text()) if path.is_file() else None
+    found = _cached_path(_key(spec, seed)[0])
+    return json.loads(found.read_text()) if found is not None else None
 
 
 def run(quick: bool = False, presets: list[str] | None = None, seeds: tuple[int, ...] = SEEDS,
@@ -160,17 +170,18 @@ def _cells(r: dict) -> dict:
             "worst": f"{s['reward'][s['worst']]:.4g} (seed {s['worst_seed']})", "speed": f"{sm} [{sa}–{sb}]",
             "worst_speed": f"{s['speed'][s['worst']]:.4g}", "power": f"{pm} [{pa}–{pb}]",
             "dt4": f"{100 * np.nanmax(s['dt4_speed']):.2g} %, {100 * np.nanmax(s['dt4_reward']):.2g} %",
-            "moved": f"{s['moved']} of {n}", "start": f"{s['start_sensitive']} of {n}"}
+            "moved": f"{s['moved']} of {n}", "start": f"{s['start_sensitive']} of {n}",
+            "result": "yes" if s["moved"] == 0 else f"**no**: {s['moved']} of {n} seeds move > 1 % at dt/4"}
 
 
 COLUMNS = (("row", "row", 48), ("n", "seeds", 5), ("reward", "reward: median [IQR]", 26), ("worst", "worst (seed)", 17),
            ("speed", "speed m/s: median [IQR]", 26), ("worst_speed", "worst's speed", 13),
            ("power", "power W/actuator: median [IQR]", 30), ("dt4", "dt/4 max (speed, reward)", 24),
-           ("moved", "moved >1 % at dt/4", 18), ("start", "start-sensitive", 15))
+           ("start", "start-sensitive", 15), ("result", "a result?", 30))
 NOTE = ("final mean: the search distribution's mean re-simulated (what a training returns); dt/4: the largest "
         "|x(dt) − x(dt/4)| / |x(dt/4)| of the final mean's speed and reward over the seeds (each run's verification "
-        "block); moved >1 % at dt/4: runs whose speed or reward moves by more than 1 % there — their figures are not "
-        "results; start-sensitive: runs whose 8 perturbed starts swim more than 1 % from the start from rest")
+        "block); a result?: no where a seed's speed or reward moves by more than 1 % there (the row's figures are "
+        "then not results); start-sensitive: runs whose 8 perturbed starts swim more than 1 % from the start from rest")
 
 
 def table(rows: list[dict]) -> str:
@@ -205,16 +216,38 @@ def detail(rows: list[dict]) -> str:
     return "\n".join(out)
 
 
+def needle(rows: list[dict], rel: float = 1e-3, k: int = 16) -> str:
+    """How sharp each seed's answer is: its final mean's reward beside the rewards of ``k`` copies
+    of it with every parameter moved by a relative N(0, ``rel``) (seeded), in the run's own task."""
+    out = [f"| row | seed | reward | {k} neighbours ±{100 * rel:g} %: median [min–max] | lateral speed of the neighbours mm/s |",
+           "| --- | --- | --- | --- | --- |"]
+    for r in rows:
+        preset, sets = parse_spec(r["preset"])
+        for x in sorted(r["runs"], key=lambda x: x["reward"]):
+            if not x.get("parameters"):
+                continue
+            cfg = resolve(apply_overrides(load_train_config(preset), [*sets, f"seed={x['seed']}"]))
+            x0 = np.array([x["parameters"][n] for n in cfg.space.names])
+            X = x0 * (1 + rel * np.random.default_rng(x["seed"]).standard_normal((k, x0.size)))
+            X = np.clip(np.vstack([x0, X]), cfg.space.lower(), cfg.space.upper())
+            ev = evaluate(cfg, X)
+            rw, vy = ev.rewards, 1e3 * ev.metrics["mean_lateral_speed_m_s"][1:]
+            out.append(f"| `{label(r['preset'])}` | {x['seed']} | {rw[0]:.4g} | {np.median(rw[1:]):.3g} "
+                       f"[{rw[1:].min():.3g}–{rw[1:].max():.3g}] | {vy.min():.2g} to {vy.max():.2g} |")
+    return "\n".join(out)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("specs", nargs="*", help="rows: PRESET or PRESET,KEY=VALUE,... (default: every preset listed)")
     ap.add_argument("--seeds", type=int, default=len(SEEDS), help="seeds 0..N-1 (default 8)")
     ap.add_argument("--markdown", action="store_true", help="the table as markdown")
     ap.add_argument("--detail", action="store_true", help="each seed's figures, gait and parameters (markdown)")
+    ap.add_argument("--needle", action="store_true", help="each seed's answer beside 16 neighbours 0.1 %% away (markdown)")
     ap.add_argument("--cached", action="store_true", help="only the runs already cached (trains nothing)")
     args = ap.parse_args(argv)
     rows = run(presets=args.specs or None, seeds=tuple(range(args.seeds)), cached_only=args.cached)
-    print(detail(rows) if args.detail else markdown(rows) if args.markdown else table(rows))
+    print(needle(rows) if args.needle else detail(rows) if args.detail else markdown(rows) if args.markdown else table(rows))
     return 0
 
 

@@ -11,6 +11,8 @@ import numpy as np
 from mubot.cpg import cpg_controller_from_spec
 from mubot.robot import load_robot
 from mubot.sim import SimConfig, simulate, sine
+from mubot.sim.controllers import matsuoka
+from mubot.sim.kernel import CONTROLLER_H_LAMBDA
 
 DATA = Path(__file__).parent / "data"
 
@@ -38,11 +40,43 @@ def test_joint_angles_converge_at_fourth_order_through_a_clipped_start():
     crossings and the CPG's state at events taken from the continuous extension)."""
     robot = load_robot("mubot-5")
     ctl, _ = cpg_controller_from_spec(DATA / "wave-trial1-seed41.toml", robot.n_segments - 1)
-    recs = {dt: simulate(robot, ctl, SimConfig(duration=0.1, dt=dt, record_rate=500.0)) for dt in (0.002, 0.001, 0.000125)}
-    ref = recs[0.000125].joint_angles[0]
-    e2, e1 = (np.abs(recs[dt].joint_angles[0] - ref).max() for dt in (0.002, 0.001))
+    # 1 and 0.5 ms: both below the controller's split (h λ ≤ 0.5 with λ ≈ 475 s⁻¹), so the step halves
+    recs = {dt: simulate(robot, ctl, SimConfig(duration=0.1, dt=dt, record_rate=500.0)) for dt in (0.001, 0.0005, 0.0000625)}
+    ref = recs[0.0000625].joint_angles[0]
+    e2, e1 = (np.abs(recs[dt].joint_angles[0] - ref).max() for dt in (0.001, 0.0005))
     assert np.abs(ref).max() > 0.16  # the joints reached their stops (0.169 rad)
-    assert e1 < e2 / 8.0 and e2 < 1e-5
+    assert e1 < e2 / 8.0 and e2 < 1e-6
+
+
+def _cpg_jacobian(row) -> np.ndarray:
+    """The Matsuoka network's Jacobian with every neuron active, written from eq. 2.2 here."""
+    n, nj = int(row[0]), int(row[1])
+    L = matsuoka.layout(n, nj)
+    t1, t2, b, C = row[L["tau1"]], row[L["tau2"]], row[L["b"]], row[L["C"]].reshape(n, n)
+    J = np.zeros((2 * n, 2 * n))
+    J[:n, :n] = -(np.eye(n) + C) / t1[:, None]
+    J[:n, n:] = np.diag(-b / t1)
+    J[n:, :n] = np.diag(1.0 / t2)
+    J[n:, n:] = np.diag(-1.0 / t2)
+    return J
+
+
+def test_the_step_is_split_while_the_cpg_is_stiff():
+    """The time loop splits each step so that h λ ≤ 0.5 for the CPG's fastest mode: its bound
+    (Gelfand's formula, compiled) lies within 5 % above NumPy's eigenvalues, a 2 ms rollout of
+    the stiff seed-41 CPG (τ1 = 5 ms: 2 parts) equals a 1 ms one, and Table 4-1's CPG (λ ≈ 172
+    s⁻¹) is integrated whole."""
+    robot = load_robot("mubot-5")
+    for spec, parts in ((DATA / "wave-trial1-seed41.toml", 2), ("thesis-table-4-1", 1)):
+        ctl, _ = cpg_controller_from_spec(spec, robot.n_segments - 1)
+        row = ctl.rows[0]
+        rho = max(np.abs(np.linalg.eigvals(_cpg_jacobian(row))).max(), 1.0 / row[matsuoka.layout(int(row[0]), 4)["tau1"]].min())
+        bound = matsuoka.fastest_rate(row)
+        assert rho <= bound < 1.05 * rho
+        assert int(np.ceil(0.002 * rho / CONTROLLER_H_LAMBDA)) == parts
+    ctl, _ = cpg_controller_from_spec(DATA / "wave-trial1-seed41.toml", robot.n_segments - 1)
+    a, b = (simulate(robot, ctl, SimConfig(duration=0.5, dt=dt, record_rate=100.0)).joint_angles[0] for dt in (0.002, 0.001))
+    assert np.abs(a - b).max() < 1e-7  # events are found per part, not per 1 ms step: 1.5e-8 rad apart
 
 
 def test_a_sine_commanded_above_the_clip_converges():

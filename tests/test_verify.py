@@ -64,16 +64,20 @@ def test_seed41_gait_is_verified_against_a_direct_resimulation(capsys):
     assert soft["dt_sensitive"] is False and soft["dt_change"] < 1e-3
 
 
-def test_a_coarse_step_is_flagged_and_a_fine_one_is_not(capsys):
-    """RK4 at 20 ms (ten times the default step) against the same gait at 5 ms moves the speed by
-    several per cent: flagged, with the numbers on stderr; at 1 ms it moves by less than 1e-4."""
-    coarse = _verify_json(capsys, "wave", "--duration", "4", "--dt", "0.02", "--starts", "0")
-    v = [_speed("wave", "mubot-5", 4.0, dt) for dt in (0.02, 0.01, 0.005)]
-    assert coarse["speeds_m_s"] == v
-    assert coarse["dt_change"] > 0.02 and coarse["dt_sensitive"] is True
-    assert f"dt_sensitive: {v[0]:.4g} m/s at dt = 0.02 s, {v[2]:.4g} at dt/4" in coarse["stderr"]
-    fine = _verify_json(capsys, "wave", "--duration", "4", "--dt", "0.001", "--starts", "0")
-    assert fine["dt_change"] < 1e-4 and fine["dt_sensitive"] is False
+def test_a_gait_on_a_basin_boundary_is_flagged_and_a_converged_one_is_not(capsys):
+    """A wave CPG whose gait sits on a basin boundary (its speed from 8 perturbed starts spans
+    0.29-0.37 m/s): the step's error is enough to change the gait, and verify flags it with the
+    numbers on stderr; the converged seed-41 gait moves by less than 1e-3 and is not flagged. (A
+    coarse step alone no longer shows: the time loop splits the step while the CPG is stiff, and
+    at 20 ms the wave preset's speed moves by 3e-5.)"""
+    cpg = str(SEED41.parent / "wave-basin-boundary.toml")
+    flagged = _verify_json(capsys, cpg, "--starts", "0")
+    v = [_speed(cpg, "mubot-5", 11.0, dt) for dt in (0.002, 0.001, 0.0005)]
+    assert flagged["speeds_m_s"] == v
+    assert flagged["dt_change"] > 0.02 and flagged["dt_sensitive"] is True
+    assert f"dt_sensitive: {v[0]:.4g} m/s at dt = 0.002 s, {v[2]:.4g} at dt/4" in flagged["stderr"]
+    fine = _verify_json(capsys, str(SEED41), "--starts", "0")
+    assert fine["dt_change"] < 1e-3 and fine["dt_sensitive"] is False
     assert fine["stderr"] == ""
 
 

@@ -542,14 +542,17 @@ def _substep(P, kind, row, steps_per_cmd, t, h, step, max_events, stops, complia
 
 
 @jit(inline=True)
-def _step(P, kind, row, steps_per_cmd, dt, step, max_events, stops, compliant, n_sub, q, qd, z, e, lock, S, Wk, M, SS):  # pragma: no cover
+def _step(P, kind, row, steps_per_cmd, dt, step, max_events, stops, compliant, n_sub, n_ctl, q, qd, z, e, lock, S, Wk, M, SS):  # pragma: no cover
     """One physics step of ``dt`` from step ``step``; returns the time of divergence, or −1.
-    While a compliant stop is within reach, the step is taken as ``n_sub`` equal parts
-    (:func:`compliant_substeps`)."""
+    The step is taken as ``n_ctl`` equal parts (:func:`controller_substeps`), or ``n_sub`` while
+    a compliant stop is within reach if more (:func:`compliant_substeps`)."""
     t = step * dt
-    if n_sub > 1 and _near_compliant(P, q, qd, dt):
-        h = dt / n_sub
-        for j in range(n_sub):
+    parts = n_ctl
+    if n_sub > parts and _near_compliant(P, q, qd, dt):
+        parts = n_sub
+    if parts > 1:
+        h = dt / parts
+        for j in range(parts):
             t_div = _substep(P, kind, row, steps_per_cmd, t + j * h, h, step, max_events, stops, compliant, q, qd, z, e,
                              lock, S, Wk, M, SS)
             if t_div >= 0.0:
@@ -601,6 +604,19 @@ def compliant_substeps(P, q, qd, dt, S, Wk, M):  # pragma: no cover - compiled
         if lk > lam:
             lam = lk
     return max(1, int(math.ceil(dt * lam / COMPLIANT_H_LAMBDA)))
+
+
+#: the largest h λ of the controller's own fastest mode (:func:`dispatch.fastest_rate`) the step
+#: may take: a wave CPG with τ1 = 5 ms and a = 1.36 (λ ≈ 470 s⁻¹) at 2 ms, h λ ≈ 0.94, lands a
+#: learned gait in another basin (0.306 m/s against 0.365 at 1 ms, h λ ≈ 0.47)
+CONTROLLER_H_LAMBDA = 0.5
+
+
+@jit(inline=True)
+def controller_substeps(kind, row, dt):  # pragma: no cover - compiled
+    """Parts every step of ``dt`` is split into so that h λ ≤ CONTROLLER_H_LAMBDA for the
+    controller's fastest mode (1 for the thesis's CPGs at 2 ms: τ1 ≈ 28 ms)."""
+    return max(1, int(math.ceil(dt * dispatch.fastest_rate(kind, row) / CONTROLLER_H_LAMBDA - 1e-9)))
 
 
 @jit()
@@ -659,6 +675,7 @@ def _rollout_b(b, models, kind, rows, steps_per_cmd, dt, n_rec, steps_per_rec, s
         if P[F_KS, k] > 0.0:
             compliant = True
     n_sub = compliant_substeps(P, q, qd, dt, S, Wk, M) if compliant else 1
+    n_ctl = controller_substeps(kind, row, dt)
     # each joint's command may enter and leave its clip within a step, and a compliant stop have
     # its entry, exit and the sign changes of its torque
     max_events = MAX_EVENTS_PER_JOINT * nj + dispatch.max_events(kind, row) + 2 * nj + (4 * nj if compliant else 0)
@@ -666,7 +683,7 @@ def _rollout_b(b, models, kind, rows, steps_per_cmd, dt, n_rec, steps_per_rec, s
     for r in range(n_rec + 1):
         if r > 0 and t_div < 0.0:
             for _ in range(steps_per_rec):
-                t_div = _step(P, kind, row, steps_per_cmd, dt, step, max_events, stops, compliant, n_sub, q, qd, z, e, lock, S, Wk, M, SS)
+                t_div = _step(P, kind, row, steps_per_cmd, dt, step, max_events, stops, compliant, n_sub, n_ctl, q, qd, z, e, lock, S, Wk, M, SS)
                 if t_div >= 0.0:
                     break
                 if stops:

@@ -16,7 +16,7 @@ from .schedule import command as schedule_command
 from .sine import KIND as SINE
 from .sine import command as sine_command
 
-__all__ = ["command", "continuous_command", "derivative", "first_event", "max_events", "has_state"]
+__all__ = ["command", "continuous_command", "derivative", "first_event", "max_events", "has_state", "fastest_rate"]
 
 
 @jit(inline=True)
@@ -68,3 +68,12 @@ def max_events(kind, row):  # pragma: no cover - compiled
     if kind == matsuoka.KIND:
         return matsuoka.max_events(row)
     return 0
+
+
+@jit(inline=True)
+def fastest_rate(kind, row):  # pragma: no cover - compiled
+    """An upper bound (1/s) on the fastest rate of the controller's own dynamics (0 for a kind
+    with no state): the time loop splits its step so that RK4 is accurate on it."""
+    if kind == matsuoka.KIND:
+        return matsuoka.fastest_rate(row)
+    return 0.0

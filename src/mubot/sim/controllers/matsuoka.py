@@ -22,12 +22,15 @@ the soft start.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ...numerics import jit, rk4_dense_weights
 
 __all__ = ["KIND", "BLOCKS", "offsets", "layout", "row_length", "pack", "inputs", "with_inputs", "with_ramp",
-           "derivative", "command", "ramp", "first_kink", "first_event", "max_events", "integrate_network"]
+           "derivative", "command", "ramp", "first_kink", "first_event", "max_events", "fastest_rate",
+           "integrate_network"]
 
 KIND = 2
 #: the blocks of a row, in the order of :func:`offsets`
@@ -168,6 +171,63 @@ def ramp(row, t, V):  # pragma: no cover - compiled
 def max_events(row):  # pragma: no cover - compiled
     """Kinks one step may be cut at: each neuron's output switching on and off."""
     return 2 * int(row[0])
+
+
+#: squarings of the Jacobian in :func:`fastest_rate`: ‖J^k‖^(1/k) with k = 2⁶ bounds the spectral
+#: radius from above, by at most cond(eigenvectors)^(1/64) (a few per cent for these networks)
+RATE_SQUARINGS = 6
+
+
+@jit(nrt=True)
+def fastest_rate(row):  # pragma: no cover - compiled
+    """An upper bound (1/s) on the magnitude of the fastest eigenvalue of the network's right-hand
+    side: the larger of 1/min τ1 (every neuron silent) and the spectral radius of the Jacobian
+    with every neuron active (eq. 2.2 linear: there the inhibition C adds to the self-decay, the
+    fastest mode of a half-centre is (1 + a)/τ1), by Gelfand's ‖J^k‖^(1/k) with k = 64 (no
+    LAPACK in the compiled loop). The feedback F couples to the body and is left out."""
+    n = int(row[0])
+    nj = int(row[1])
+    o_tr, o_ta, o_b, _, o_c, _, _, _, _ = offsets(n, nj)
+    m = 2 * n
+    J = np.zeros((m, m))
+    J2 = np.zeros((m, m))
+    lam = 0.0
+    for i in range(n):
+        t1 = row[o_tr + i]
+        t2 = row[o_ta + i]
+        for j in range(n):
+            J[i, j] = -row[o_c + i * n + j] / t1
+        J[i, i] -= 1.0 / t1
+        J[i, n + i] = -row[o_b + i] / t1
+        J[n + i, i] = 1.0 / t2
+        J[n + i, n + i] = -1.0 / t2
+        lam = max(lam, 1.0 / t1, 1.0 / t2)
+    # ‖J^(2^s)‖ kept as a scale 2^log2s times a normalised matrix, so nothing overflows
+    log_norm = 0.0
+    for s in range(RATE_SQUARINGS + 1):
+        nrm = 0.0
+        for i in range(m):
+            acc = 0.0
+            for j in range(m):
+                acc += abs(J[i, j])
+            nrm = max(nrm, acc)
+        if nrm == 0.0:
+            return lam
+        if s == RATE_SQUARINGS:
+            log_norm += math.log(nrm)
+            break
+        for i in range(m):
+            for j in range(m):
+                J[i, j] /= nrm
+        log_norm = 2.0 * (log_norm + math.log(nrm))
+        for i in range(m):
+            for j in range(m):
+                acc = 0.0
+                for k in range(m):
+                    acc += J[i, k] * J[k, j]
+                J2[i, j] = acc
+        J, J2 = J2, J
+    return max(lam, math.exp(log_norm / 2.0 ** RATE_SQUARINGS))
 
 
 @jit()

@@ -32,7 +32,8 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
-from sample_efficiency import BEST_KNOWN, cache_tag, curve_of, median_hits, rollouts_to, run_curve, value_at, worst_hit  # noqa: E402
+from sample_efficiency import (BEST_KNOWN, answer_dt4_change, cache_tag, curve_of, median_hits, rollouts_to, run_curve,  # noqa: E402
+                               value_at, worst_hit)
 
 OUT = Path(__file__).resolve().parent / "out" / "sample_efficiency"
 SEEDS = (0, 1, 2, 3, 4)
@@ -62,10 +63,15 @@ LIBRARIES = {"Optuna GP": "optuna-gp", "Optuna TPE": "optuna-tpe", "BoTorch": "b
 LIBRARY_TRIAL = "trial 1, wave CPG"
 
 
+def preset_of(method: str, trial: str) -> tuple[str, list[str]]:
+    """(training preset, --set style settings) of a method on a trial."""
+    suffix, sets = METHODS[method]
+    return PRESETS.get((TRIALS[trial], method), (TRIALS[trial] + suffix, sets))
+
+
 def _job(args: tuple) -> dict:
     method, trial, noise, seed, budget, fresh = args
-    suffix, sets = METHODS[method]
-    preset, sets = PRESETS.get((TRIALS[trial], method), (TRIALS[trial] + suffix, sets))
+    preset, sets = preset_of(method, trial)
     path = OUT / f"{method.replace(' ', '-')}_{preset}_{cache_tag(noise)}_s{seed}_b{budget}.json"
     if path.is_file() and not fresh:
         return json.loads(path.read_text())
@@ -102,7 +108,7 @@ def table(rows: list[dict]) -> str:
         groups.setdefault((r["trial"], r["method"], r["noise"]), []).append(r)
     budget = max(r["budget"] for r in rows)
     head = (f"{'trial':<17} {'method':<10} {'noise':>5} {'answer to 50%':>14} {'answer to 80%':>14} {'answer to 90%':>14} "
-            f"{'worst to 90%':>12} {'best to 80%':>12} {'best to 90%':>12} {f'answer @{min(150, budget)}':>20} {f'answer @{budget}':>20} {f'best @{budget}':>20} {'s/batch':>8}")
+            f"{'worst to 90%':>12} {'best to 80%':>12} {'best to 90%':>12} {f'answer @{min(150, budget)}':>20} {f'answer @{budget}':>20} {f'best @{budget}':>20} {'s/batch':>8} {'dt/4':>9}")
     out = [head]
     for (trial, method, noise), runs in groups.items():
         ref = BEST_KNOWN[TRIALS[trial]]
@@ -115,15 +121,31 @@ def table(rows: list[dict]) -> str:
             return f"{np.median(v):.0%} ({v.min():.0%}–{v.max():.0%})"
 
         worst = worst_hit([rollouts_to(c, "rec", 0.9 * ref, budget) for c in curves], budget)
+        dt4 = _dt4(trial, method, curves, 0.9 * ref, budget)
         out.append(f"{trial:<17} {method:<10} {noise:>5.0%} " + " ".join(f"{c:>14}" for c in cells[:3]) + f" {worst:>12} "
                    + " ".join(f"{c:>12}" for c in cells[3:]) + f" {share('rec', min(150, budget)):>20} {share('rec', budget):>20} "
-                   f"{share('best', budget):>20} {np.median([np.mean(r['ask_s']) for r in runs]):>8.2f}")
+                   f"{share('best', budget):>20} {np.median([np.mean(r['ask_s']) for r in runs]):>8.2f} {dt4:>9}")
     out.append(f"(rollouts: median over {len(next(iter(groups.values())))} seeds, a miss counting as never, and how many "
                f"seeds got there within {budget} rollouts; worst: the last seed to get there; 'answer': the optimiser's mean re-simulated without noise, "
                f"'best': the true reward of the best measured rollout; @N: share of the best known after N rollouts, "
                f"median (min–max); best known: " + ", ".join(f"{t} {BEST_KNOWN[p]:.4g}" for t, p in TRIALS.items())
-               + "; s/batch: ask + tell, wall-clock)")
+               + "; s/batch: ask + tell, wall-clock; dt/4: the largest change of an answer's reward re-simulated at a quarter "
+               "of the step, over every seed's answer when it first reached 90 % and after the budget)")
     return "\n".join(out)
+
+
+def _dt4(trial: str, method: str, curves: list[dict], target: float, budget: int) -> str:
+    """The largest relative change at dt/4 of the answers (at the first 90 % and at the budget)."""
+    if any("answer" not in c for c in curves):
+        return "—"  # a run cached before the answers were kept
+    preset, sets = preset_of(method, trial)
+    changes = []
+    for c in curves:
+        hit = rollouts_to(c, "rec", target, budget)
+        last = int(np.searchsorted(c["rollouts"], budget, side="right")) - 1
+        rows = {last} | ({int(np.nonzero(c["rollouts"] == hit)[0][0])} if hit is not None else set())
+        changes += [answer_dt4_change(preset, ["sim.threads=1", *sets], c["answer"][i]) for i in rows]
+    return f"{max(changes):.2%}"
 
 
 def main(argv=None) -> int:

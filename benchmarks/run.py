@@ -10,6 +10,7 @@ turning (steering asymmetry against turn rate and radius; the heading controller
 perf (the performance table of docs/results.md: trial 1 warm and cold, against MuJoCo, B = 1,000, animate),
 step (the step's cost by part, this tree against a baseline commit, in one run),
 sample-efficiency (BO against CMA-ES, PGPE and random at a physical robot's budget, with noise),
+noisy-robot (issue 28: wave-trial1-bo against Optuna's GP and TPE and BoTorch, 8 seeds, 5 % and 10 % noise),
 warm-start (rollouts a simulated optimum saves on a mis-modelled stand-in robot), tracking
 (mubot track on synthetic tank videos against the simulator's own trajectory),
 references (each task's best known gait in each parameter space, written to benchmarks/references.json),
@@ -46,6 +47,7 @@ SUITES = {
     "perf": "bench_perf",
     "step": "bench_step",
     "sample-efficiency": "bench_sample_efficiency",
+    "noisy-robot": "bench_noisy_robot",
     "warm-start": "bench_warm_start",
     "tracking": "bench_tracking",
     "references": "references",

@@ -10,6 +10,7 @@ optimiser sees only the noisy rewards; the curves are scored on the true ones.""
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
 import numpy as np
@@ -42,7 +43,7 @@ def run_curve(preset: str, sets: list[str], seed: int, budget: int, noise: float
 
     Whole batches run until the budget is spent (the last may pass it; marks reached past the
     budget count as missed). Returns per batch: ``rollouts`` (cumulative), ``rec`` (true reward of ``opt.mean``, the
-    optimiser's answer), ``best`` (true reward of the rollout of highest measured reward so
+    optimiser's answer; simulated again only when the answer moved), ``answer`` (its parameters), ``best`` (true reward of the rollout of highest measured reward so
     far), and ``ask_s`` (seconds in ask + tell)."""
     cfg = resolve(apply_overrides(load_train_config(preset), [*sets, f"seed={seed}", f"evaluation.noise={noise!r}",
                                                               f"evaluation.noise_reference={ref!r}"]))
@@ -50,7 +51,7 @@ def run_curve(preset: str, sets: list[str], seed: int, budget: int, noise: float
     key = new_key(seed)
     state = opt.init(key)
     n, episode, best_measured, best_true = 0, 0, -np.inf, -np.inf
-    out: dict[str, list[float]] = {"rollouts": [], "rec": [], "best": [], "ask_s": []}
+    out: dict[str, list] = {"rollouts": [], "rec": [], "answer": [], "best": [], "ask_s": []}
     while n < budget:
         t0 = time.perf_counter()
         X, state = opt.ask(state, key)
@@ -66,7 +67,10 @@ def run_curve(preset: str, sets: list[str], seed: int, budget: int, noise: float
             best_measured, best_true = float(seen[i]), float(r[i])
         n += X.shape[0]
         out["rollouts"].append(n)
-        out["rec"].append(float(evaluate(cfg, opt.mean(state)[None]).rewards[0]))
+        answer = opt.mean(state)
+        same = bool(out["answer"]) and np.array_equal(answer, out["answer"][-1])
+        out["rec"].append(out["rec"][-1] if same else float(evaluate(cfg, answer[None]).rewards[0]))
+        out["answer"].append(answer)
         out["best"].append(best_true)
         out["ask_s"].append(t_ask + t_tell)
     return {k: np.asarray(v) for k, v in out.items()}
@@ -109,3 +113,13 @@ def median_hits(values: list[float | None]) -> str:
 def worst_hit(values: list[float | None], budget: float) -> str:
     """The rollouts of the last seed to reach a mark ('>budget' if one did not)."""
     return f">{budget:.0f}" if any(v is None for v in values) else f"{max(values):.0f}"
+
+
+def answer_dt4_change(preset: str, sets: list[str], answer, seed: int = 0) -> float:
+    """Relative change of an answer's (noise-free) reward re-simulated at a quarter of the preset's
+    time step: the project's rule, a figure moving > 1 % is not a result."""
+    cfg = resolve(apply_overrides(load_train_config(preset), [*sets, f"seed={seed}"]))
+    x = np.asarray(answer, dtype=float)[None]
+    a = float(evaluate(cfg, x).rewards[0])
+    b = float(evaluate(cfg, x, sim=dataclasses.replace(cfg.sim, dt=cfg.sim.dt / 4)).rewards[0])
+    return abs(a - b) / abs(b)

@@ -41,3 +41,21 @@ def test_bad_noise_is_a_one_line_error(tmp_path, capsys):
         err = capsys.readouterr().err.strip()
         assert message in err and "\n" not in err
         assert not (tmp_path / "r").exists()
+
+
+def test_a_noisy_bo_run_reports_its_answer_noise_free(tmp_path, capsys):
+    """wave-trial1-bo (noisy EI, the noise fitted) with 10 % noise: the JSON's final_speed_m_s is
+    the answer re-simulated without noise, and the optimiser was told noisy rewards."""
+    out = tmp_path / "bo"
+    argv = ["train", "wave-trial1-bo", "--episodes", "3", "--set", "sim.duration_s=4.0", "--set",
+            'reward={terms = [{type = "forward_velocity", weight = 0.01, window = [2.0, 4.0]}]}',
+            "--set", "evaluation.noise=0.1", "--out", str(out), "--json", "--quiet"]
+    assert main(argv) == 0
+    s = json.loads(capsys.readouterr().out)
+    cfg = resolve(load_train_config(str(out / "config.toml")))
+    final = json.loads((out / "final.json").read_text())["final"]
+    ev = evaluate(cfg, np.array([[final["parameters"][n] for n in cfg.space.names]]))
+    assert s["final_speed_m_s"] == final["speed_m_s"] == float(ev.metrics["mean_forward_speed_m_s"][0])
+    state = json.loads((out / "checkpoint.json").read_text())["state"]
+    true = evaluate(cfg, cfg.make_optimizer()._to_theta(np.array(state["X"]))).rewards
+    assert len(state["y"]) == 15 and np.std(np.array(state["y"]) - true) > 0.2  # σ = 0.1 x 3.85

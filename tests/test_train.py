@@ -121,6 +121,8 @@ def test_reward_presets_and_units():
         (["train", "--set", "episodes=0"], "episodes: must be >= 1"),
         (["train", "--set", "optimizer.baseline=zero"], "optimizer.baseline: expected one of"),
         (["train", "--set", "layout=per-modul"], "cpg.search.layout: expected one of shared, per-module"),
+        (["train", "--set", "cpg_bounds.tau=[0.01, 0.1]"], "cpg.bounds.tau: unknown key; allowed keys: b, tau1"),
+        (["train", "--set", "cpg_bounds=3"], "cpg_bounds: expected a table of [lower, upper] pairs, got 3"),
         (["train", "--resume", "/nonexistent/run"], "run directory '/nonexistent/run' not found"),
         (["train", "--set", "sim.duration_s=5", "--set", 'reward={terms = [{type = "forward_velocity", window = [8.0, 11.0]}]}'],
          "[8.0, 11.0] does not fit in the 5 s rollout"),
@@ -155,6 +157,18 @@ def test_per_module_layout_trains(tmp_path):
     params = json.loads((tmp_path / "pm" / "final.json").read_text())["final"]["parameters"]
     assert set(params) == set(cfg.space.names)
     assert s["episodes"] == 2
+
+
+def test_cpg_bounds_override_the_cpgs_box_and_keep_the_rest():
+    wave = resolve(load_train_config("wave-trial1"))
+    bo = resolve(load_train_config("wave-trial1-bo"))  # [cpg_bounds] amplitude = [1.0, 30.0]
+    i = bo.space.names.index("amplitude")
+    assert (wave.space.upper()[i], bo.space.upper()[i], bo.space.lower()[i]) == (15.0, 30.0, 1.0)
+    rest = [j for j in range(bo.space.dim) if j != i]
+    assert np.array_equal(wave.space.lower()[rest], bo.space.lower()[rest]) and np.array_equal(wave.space.upper()[rest], bo.space.upper()[rest])
+    # the resolved config.toml carries the box in its [cpg] table: a run reruns from its directory
+    again = resolve(tomllib.loads(bo.to_toml()))
+    assert np.array_equal(again.space.upper(), bo.space.upper())
 
 
 def test_pgpe_presets_share_one_optimizer_and_the_thesis_budgets():

@@ -10,6 +10,7 @@ time settings, the fluid, the optimizer and the reward::
     robot = "mubot-5"           # preset, TOML file, or an inline [robot] table
     cpg = "thesis-table-4-1"    # preset, TOML file, or an inline [cpg] table
     layout = "shared"           # or "per-module" (overrides the CPG's)
+    [cpg_bounds] amplitude = [1.0, 30.0]   # optional: search bounds that override the CPG's own
     mode = "in-loop"            # CPG integrated with the body (default); or "precomputed": solved
                                 # first and sampled at control_rate_hz, as the thesis had to
     control_rate_hz = 20.0
@@ -56,7 +57,7 @@ from .evaluation import EvaluationSettings, VerificationSettings, evaluation_fro
 
 __all__ = ["TrainConfig", "Backend", "load_train_config", "list_presets", "apply_overrides", "set_values", "resolve"]
 
-_TOP = ("name", "description", "base", "seed", "episodes", "robot", "cpg", "layout", "mode", "control_rate_hz",
+_TOP = ("name", "description", "base", "seed", "episodes", "robot", "cpg", "layout", "cpg_bounds", "mode", "control_rate_hz",
         "sim", "fluid", "optimizer", "reward", "backend", "evaluation", "verification", "search")
 #: where an episode's rollouts run: this process (its threads), or Ray actors (mubot.cluster)
 BACKENDS = ("local", "ray")
@@ -250,6 +251,10 @@ def resolve(data: dict) -> TrainConfig:
     ctab = dict(_cpg_table(data.get("cpg", "thesis-table-4-1")))
     if "layout" in data and isinstance(ctab.get("search", {}), dict):  # (a search that is no table: refused by the parse)
         ctab["search"] = {**ctab.get("search", {}), "layout": data["layout"]}
+    if "cpg_bounds" in data:  # a training's own box over the CPG's (the bounds parse checks each entry)
+        if not isinstance(data["cpg_bounds"], dict) or not isinstance(ctab.get("bounds", {}), dict):
+            raise ConfigError(f"cpg_bounds: expected a table of [lower, upper] pairs, got {data['cpg_bounds']!r}")
+        ctab["bounds"] = {**ctab.get("bounds", {}), **data["cpg_bounds"]}
     if check_choice(ctab.get("model", "modular"), "cpg.model", ("modular", "original")) != "modular":
         raise ConfigError("cpg: training needs a modular network (model = \"modular\")")
     spec = cpg_from_dict(ctab, source=ctab.get("name", "cpg"), modules=robot.n_joints)

@@ -4,6 +4,8 @@ integrals, and the invariants of the ideal-fluid system."""
 from __future__ import annotations
 
 import math
+import re
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -11,11 +13,12 @@ import pytest
 from scipy import integrate
 
 from mubot.physics import Fluid, build_model
-from mubot.physics.model import TERMS
+from mubot.errors import ConfigError
+from mubot.physics import model as model_module
+from mubot.physics.model import HYDRO_KEYS, TERMS
 from mubot.physics import dynamics as D
 from mubot.physics.kernel import accel, scratch
 from mubot.robot import Segment, list_presets, load_robot, ellipse_perimeter
-from mubot.robot.model import HYDRO_KEYS
 from mubot.sim import SimConfig, schedule, simulate
 
 from .conftest import IDEAL, lossless
@@ -81,10 +84,21 @@ def test_kernel_equals_reference_for_each_term(name, which, rng):
     assert moved > 1e-6, f"switching on {which} did not change the accelerations"
 
 
-def test_every_robot_coefficient_of_a_term_is_a_hydrodynamics_key():
-    used = {key for term in TERMS.values() for key in term.hydro}
-    assert used <= set(HYDRO_KEYS), f"add {sorted(used - set(HYDRO_KEYS))} to robot/model.py HYDRO_KEYS"
-    assert set(HYDRO_KEYS) <= used, f"no term of TERMS switches on {sorted(set(HYDRO_KEYS) - used)}"
+def test_every_robot_coefficient_the_model_reads_is_named_by_a_term():
+    """A coefficient ``build_model`` reads from the robot (``robot.hydro("key", …)``) is a key a
+    robot file may carry only once a term of TERMS names it (HYDRO_KEYS is derived from them):
+    a term added without its TERMS entry fails here, and its robot key would be refused."""
+    source = (Path(model_module.__file__)).read_text(encoding="utf-8")
+    read = set(re.findall(r"robot\.hydro\(\s*\"(\w+)\"", source))
+    assert read, "build_model reads no robot coefficient: the pattern above is stale"
+    assert read <= set(HYDRO_KEYS), f"add a TERMS entry with hydro={{...}} for {sorted(read - set(HYDRO_KEYS))}"
+    assert set(HYDRO_KEYS) == {key for term in TERMS.values() for key in term.hydro}
+
+
+def test_a_robot_coefficient_no_term_reads_is_refused_naming_the_keys():
+    robot = replace(load_robot("mubot-5"), hydrodynamics=(("c_x", 1.0),))
+    with pytest.raises(ConfigError, match=r"hydrodynamics\.c_x: unknown key; allowed keys: " + ", ".join(HYDRO_KEYS)):
+        build_model(robot)
 
 
 def test_every_term_has_its_place_in_docs_physics():

@@ -19,10 +19,11 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from ..errors import check_keys
 from ..robot.model import Robot
 from .fluid import FORM_DRAG, Fluid
 
-__all__ = ["Model", "Term", "TERMS", "build_model", "model_for", "row"]
+__all__ = ["Model", "Term", "TERMS", "HYDRO_KEYS", "build_model", "check_hydrodynamics", "model_for", "row"]
 
 
 class Model(NamedTuple):
@@ -79,8 +80,9 @@ class Model(NamedTuple):
 class Term(NamedTuple):
     """A switchable term of the dynamics and the settings that turn it on: ``fluid`` fields of
     :class:`Fluid`, ``joints`` fields of every joint, ``actuator`` fields of every voice coil and
-    ``hydro`` coefficients of the robot's ``[hydrodynamics]`` table (each key one of
-    ``robot.model.HYDRO_KEYS``), with values that make it act (not the defaults)."""
+    ``hydro`` coefficients of the robot's ``[hydrodynamics]`` table (the keys a robot file may
+    carry are those the terms name: :data:`HYDRO_KEYS`), with values that make it act (not the
+    defaults)."""
 
     fluid: dict[str, Any] = {}
     joints: dict[str, Any] = {}
@@ -111,6 +113,17 @@ TERMS: dict[str, Term] = {
 }
 
 
+#: the coefficients a robot's ``[hydrodynamics]`` table may carry (measured for that body, e.g. by
+#: ``mubot calibrate``, replacing the fluid's): those a term of TERMS reads, so a new term's
+#: coefficient is a robot key once its entry names it
+HYDRO_KEYS: tuple[str, ...] = tuple(sorted({key for term in TERMS.values() for key in term.hydro}))
+
+
+def check_hydrodynamics(robot: Robot) -> None:
+    """Refuse a robot whose ``[hydrodynamics]`` table names a coefficient no term reads."""
+    check_keys(dict(robot.hydrodynamics), "hydrodynamics", HYDRO_KEYS)
+
+
 def row(name: str) -> int:
     """The packed-table row of the :class:`Model` field ``name``."""
     return Model._fields.index(name)
@@ -137,6 +150,7 @@ def build_model(robot: Robot, fluid: Fluid | None = None) -> Model:
         raise TypeError(f"robot: expected a Robot, got {type(robot).__name__}")
     if not isinstance(fluid, Fluid):
         raise TypeError(f"fluid: expected a Fluid, got {type(fluid).__name__}")
+    check_hydrodynamics(robot)
     c_m, c_d, c_f = robot.hydro("c_m", fluid.c_m), robot.hydro("c_d", fluid.c_d), robot.hydro("c_f", fluid.c_f)
     t = _segment_tables(robot, fluid, c_m)
     n = robot.n_segments

@@ -31,7 +31,7 @@ import numpy as np
 
 from ..errors import ConfigError, check_bool, check_choice, check_int, check_keys, check_number
 from ..presets import PresetDir
-from .model import HYDRO_KEYS, Joint, Robot, Segment, VoiceCoil
+from .model import Joint, Robot, Segment, VoiceCoil
 
 __all__ = ["PRESETS", "load_robot", "robot_from_dict", "list_presets"]
 
@@ -202,8 +202,7 @@ def robot_from_dict(data: dict[str, Any], source: str = "robot") -> Robot:
     if not isinstance(desc, str):
         raise ConfigError("description: expected a string")
     name = data.get("name", Path(source).stem)
-    hydro = _table(data, "hydrodynamics")
-    check_keys(hydro, "hydrodynamics", HYDRO_KEYS)
+    hydro = _table(data, "hydrodynamics")  # its keys are checked by the physics (physics.model.HYDRO_KEYS)
     ends = {k: body[k] for k in ("head", "tail") if k in body}
     return Robot(name=name, segments=segments, joints=tuple([joint] * (len(segments) - 1)), density=density, description=desc,
                  hydrodynamics=tuple((k, check_number(v, f"hydrodynamics.{k}", minimum=0.0)) for k, v in hydro.items()), **ends)

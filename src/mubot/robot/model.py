@@ -18,7 +18,7 @@ from scipy import special
 
 from ..errors import ConfigError, check_bool, check_choice, check_number
 
-__all__ = ["Segment", "Joint", "VoiceCoil", "Robot", "STOP_MODELS", "END_SHAPES", "HYDRO_KEYS", "ellipse_perimeter"]
+__all__ = ["Segment", "Joint", "VoiceCoil", "Robot", "STOP_MODELS", "END_SHAPES", "ellipse_perimeter"]
 
 # Gauss–Legendre nodes on [0, 1]: 8 points integrate polynomials up to degree 15 exactly, which
 # covers every moment below (W·H·s², H²·s², ...); the ellipse perimeter is smooth, not polynomial.
@@ -141,9 +141,6 @@ class VoiceCoil:
 STOP_MODELS = ("hard", "compliant", "none")
 #: end shapes of the body, for the form drag of its head and tail faces (``physics.fluid``)
 END_SHAPES = ("blunt", "rounded", "pointed")
-#: hydrodynamic coefficients a robot description may carry (measured for that body, e.g. by
-#: ``mubot calibrate``); they replace the fluid's: c_d, c_f, c_m, and a factor on the form drag
-HYDRO_KEYS = ("c_d", "c_f", "c_m", "form_drag")
 
 
 @dataclass(frozen=True)
@@ -219,8 +216,10 @@ class Robot:
                                   f"{m * 1e3:.3g} g, at least {MIN_SEGMENT_MASS * 1e3:g} g: make its section wider or deeper)")
         check_choice(self.head, "body.head", END_SHAPES)
         check_choice(self.tail, "body.tail", END_SHAPES)
+        # which keys exist is the physics' to say (physics.model.HYDRO_KEYS: those its terms read)
         for key, value in self.hydrodynamics:
-            check_choice(key, "hydrodynamics", HYDRO_KEYS)
+            if not isinstance(key, str) or not key:
+                raise ConfigError(f"hydrodynamics: expected coefficient names, got {key!r}")
             check_number(value, f"hydrodynamics.{key}", minimum=0.0)
 
     @property
@@ -254,7 +253,8 @@ class Robot:
         return replace(self, joints=tuple(joints))
 
     def hydro(self, key: str, default: float) -> float:
-        """This body's measured hydrodynamic coefficient ``key`` (HYDRO_KEYS), else ``default``."""
+        """This body's measured hydrodynamic coefficient ``key`` (``physics.model.HYDRO_KEYS``),
+        else ``default``."""
         return float(dict(self.hydrodynamics).get(key, default))
 
     def joint_limits(self) -> np.ndarray:

@@ -46,6 +46,7 @@ from ..cpg import MODES, CPGSpec, ParameterSpace, cpg_from_dict, read_cpg_table
 from ..errors import ConfigError, check_choice, check_int, check_keys, check_number
 from ..optim import DEFAULT_OPTIMIZER, Optimizer, build_optimizer, optimizer_config
 from ..physics.fluid import Fluid, fluid_from_dict
+from ..physics.model import check_hydrodynamics
 from ..presets import PresetDir
 from ..rewards import Reward, reward_from_spec
 from ..robot import PRESETS as ROBOT_PRESETS
@@ -248,6 +249,7 @@ def resolve(data: dict) -> TrainConfig:
     episodes = check_int(data.get("episodes", 67), "episodes", minimum=1, maximum=1_000_000)
     rtab = _robot_table(data.get("robot", "mubot-5"))
     robot = robot_from_dict(rtab, source=rtab.get("name", "robot"))
+    check_hydrodynamics(robot)  # before any run directory exists
     ctab = dict(_cpg_table(data.get("cpg", "thesis-table-4-1")))
     if "layout" in data and isinstance(ctab.get("search", {}), dict):  # (a search that is no table: refused by the parse)
         ctab["search"] = {**ctab.get("search", {}), "layout": data["layout"]}

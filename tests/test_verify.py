@@ -163,6 +163,7 @@ def test_soft_start_scales_the_command_smoothly():
     (["verify", "wave", "--starts", "-1"], "--starts"),
     (["verify", "wave", "--which", "best"], "--which"),
     (["verify", "wave", "--dt", "0.0"], "--dt"),
+    (["verify", "wave", "--dt", "0.03"], "--dt: the speeds are recorded every 0.1 s"),
     (["verify", "wave", "--duration", "0"], "--duration"),
     (["verify", "wave", "--ramp", "-1"], "--ramp"),
     (["train", "wave-trial1", "--set", 'evaluation.aggregate="max"'], "evaluation.aggregate"),

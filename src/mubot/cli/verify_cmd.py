@@ -58,6 +58,10 @@ def _of_cpg_file(args: argparse.Namespace):
         raise ConfigError(f"{args.target}: a modular CPG (model = \"modular\") is needed to verify it")
     kw = {"duration": 11.0 if args.duration is None else args.duration, "record_rate": 10.0}
     if args.dt is not None:
+        steps = 1.0 / (kw["record_rate"] * args.dt)
+        if abs(steps - round(steps)) > 1e-9 * steps:
+            raise ConfigError(f"--dt: the speeds are recorded every 0.1 s, a whole number of steps; got {args.dt:g} s "
+                              "(e.g. 0.002, 0.0025, 0.004, 0.005, 0.01)")
         kw["dt"] = args.dt
     sim = SimConfig(**kw)
     reward = reward_from_spec(CPG_FILE_REWARD)

@@ -3,6 +3,9 @@ determinism and the σ safeguards."""
 
 from __future__ import annotations
 
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 from scipy import stats
@@ -44,6 +47,32 @@ def test_truncated_samples_follow_scipy_truncnorm(mu, sigma, a, b):
     assert x.min() >= a and x.max() <= b
     ks = stats.kstest(x, stats.truncnorm((a - mu) / sigma, (b - mu) / sigma, loc=mu, scale=sigma).cdf)
     assert ks.pvalue > 0.01
+
+
+def test_ppf_is_scipy_truncnorm_ppf_to_the_bit():
+    # the port keeps trainings' samples, and so their numbers, those of scipy.stats: tails, one
+    # infinite bound, narrow intervals far from the mean, q = 0, and a bad interval (NaN)
+    rng = np.random.default_rng(3)
+    n = 20000
+    mu = rng.normal(0, 3, n)
+    sigma = np.exp(rng.normal(-1, 1.5, n))
+    lo = mu - np.abs(rng.normal(0, 4, n)) * sigma * rng.choice([0.01, 1, 10], n) - rng.choice([0, 5], n)
+    hi = lo + np.abs(rng.normal(0, 4, n)) * sigma * rng.choice([0.001, 1, 10], n)
+    hi[::7], lo[::11], hi[3] = np.inf, -np.inf, lo[3]
+    u = rng.random(n)
+    u[:5] = 0.0
+    a, b = (lo - mu) / sigma, (hi - mu) / sigma
+    with np.errstate(invalid="ignore"):
+        ref = stats.truncnorm.ppf(u, a, b, loc=mu, scale=sigma)
+        got = tn.ppf(u, a, b, mu, sigma)
+    assert np.isnan(got[3]) and np.isnan(ref[3])
+    np.testing.assert_array_equal(got, ref)
+
+
+def test_a_training_imports_no_scipy_stats():
+    code = "import sys, mubot.train, mubot.cli.main; print('scipy.stats' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "False"
 
 
 def test_symmetric_pairs_stay_inside_the_bounds_together():

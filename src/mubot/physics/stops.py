@@ -70,7 +70,25 @@ def _solve_locked(SS, act, nj, A0, G0):  # pragma: no cover - compiled
             ia += 1
 
 
-@jit()
+@jit(inline=True)
+def _add_stop_response(M, act, v, SS, n, nj):  # pragma: no cover - compiled
+    """v += M⁻¹ Dᵀ λ = L⁻ᵀ Σ_k λ_k Y_k over the joints with act_k ≠ 0 (λ in SS[SS_LAM])."""
+    ys = SS[SS_YSUM]
+    for i in range(n):
+        ys[i] = 0.0
+    for k in range(nj):
+        if act[k] == 0.0:
+            continue
+        lam = SS[SS_LAM, k]
+        yk = SS[SS_Y0 + k]
+        for i in range(2 + k, n):
+            ys[i] += lam * yk[i]
+    cholesky_back(M, ys)
+    for i in range(n):
+        v[i] += ys[i]
+
+
+@jit(nb.void(nb.float64[:, ::1], nb.float64[::1], nb.float64[::1], nb.float64[:, ::1], nb.int64, nb.int64, nb.int64))
 def _hold_locked_equality(M, side, v, SS, n, nj, na):  # pragma: no cover - compiled
     """The common case of :func:`lock_joints` (no release: the RK4 stages after the first): every
     locked joint held, D_L M⁻¹ D_Lᵀ λ = −D_L v, solved on compact rows. Expects the Y_k rows of
@@ -111,24 +129,6 @@ def _hold_locked_equality(M, side, v, SS, n, nj, na):  # pragma: no cover - comp
     for ia in range(na):
         SS[SS_LAM, int(SS[SS_ACT, ia])] = SS[A0 + ia, na]
     _add_stop_response(M, side, v, SS, n, nj)
-
-
-@jit(inline=True)
-def _add_stop_response(M, act, v, SS, n, nj):  # pragma: no cover - compiled
-    """v += M⁻¹ Dᵀ λ = L⁻ᵀ Σ_k λ_k Y_k over the joints with act_k ≠ 0 (λ in SS[SS_LAM])."""
-    ys = SS[SS_YSUM]
-    for i in range(n):
-        ys[i] = 0.0
-    for k in range(nj):
-        if act[k] == 0.0:
-            continue
-        lam = SS[SS_LAM, k]
-        yk = SS[SS_Y0 + k]
-        for i in range(2 + k, n):
-            ys[i] += lam * yk[i]
-    cholesky_back(M, ys)
-    for i in range(n):
-        v[i] += ys[i]
 
 
 @jit(inline=True)

@@ -109,8 +109,15 @@ class Fantasies:
 
     def __init__(self, post: Posterior, U: np.ndarray, F: np.ndarray):
         self.post, self.U, self.F = post, U, F  # distinct points (m, d), their fantasy values (m, S)
-        K = post.k(U, U) + FANTASY_JITTER * post.signal * np.eye(U.shape[0])
-        self.L = cholesky(K, lower=True)
+        K = post.k(U, U)
+        for jitter in (FANTASY_JITTER, 1e-4, 1e-2):  # points a hair apart: the conditioning is noise-free
+            try:
+                self.L = cholesky(K + jitter * post.signal * np.eye(U.shape[0]), lower=True)
+                break
+            except np.linalg.LinAlgError:
+                continue
+        else:
+            raise np.linalg.LinAlgError("the fantasies' kernel matrix is not positive definite even with a 1 % jitter")
         self.alpha = cho_solve((self.L, True), F)
         self.best = F.max(axis=0)  # (S,)
 

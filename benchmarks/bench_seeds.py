@@ -159,6 +159,10 @@ def summary(r: dict) -> dict:
             "start_sensitive": sum(bool(v.get("start_sensitive")) for v in ver)}
 
 
+def _pct(x: float) -> str:
+    return f"{100 * x:.0f} %" if x >= 0.1 else f"{100 * x:.2g} %"
+
+
 def _cells(r: dict) -> dict:
     s = summary(r)
     m, a, b = _q(s["reward"], ".4g")
@@ -169,9 +173,10 @@ def _cells(r: dict) -> dict:
     return {"row": label(r["preset"]), "n": str(n), "reward": f"{m} [{a}–{b}]",
             "worst": f"{s['reward'][s['worst']]:.4g} (seed {s['worst_seed']})", "speed": f"{sm} [{sa}–{sb}]",
             "worst_speed": f"{s['speed'][s['worst']]:.4g}", "power": f"{pm} [{pa}–{pb}]",
-            "dt4": f"{100 * np.nanmax(s['dt4_speed']):.2g} %, {100 * np.nanmax(s['dt4_reward']):.2g} %",
+            "dt4": f"{_pct(np.nanmax(s['dt4_speed']))}, {_pct(np.nanmax(s['dt4_reward']))}",
             "moved": f"{s['moved']} of {n}", "start": f"{s['start_sensitive']} of {n}",
-            "result": "yes" if s["moved"] == 0 else f"**no**: {s['moved']} of {n} seeds move > 1 % at dt/4"}
+            "result": "; ".join([*([f"**no**: {s['moved']} of {n} seeds move > 1 % at dt/4"] if s["moved"] else []),
+                                *([f"**no**: {n} seeds, fewer than {len(SEEDS)}"] if n < len(SEEDS) else [])]) or "yes"}
 
 
 COLUMNS = (("row", "row", 48), ("n", "seeds", 5), ("reward", "reward: median [IQR]", 26), ("worst", "worst (seed)", 17),
@@ -212,7 +217,7 @@ def detail(rows: list[dict]) -> str:
             out.append(f"| `{label(r['preset'])}` | {x['seed']} | {x['reward']:.4g} | {x['speed']:.4g} | "
                        f"{'-' if lat is None else format(lat, '.2g')} | {x['power'] or float('nan'):.3g} | "
                        f"{g.get('frequency_hz', float('nan')):.3g} | {lags} | {g.get('time_on_clip', float('nan')):.2f} | "
-                       f"{100 * ds:.2g} %, {100 * dr:.2g} % | " + ", ".join(f"{k} {v:.4g}" for k, v in p.items()) + " |")
+                       f"{_pct(ds)}, {_pct(dr)} | " + ", ".join(f"{k} {v:.4g}" for k, v in p.items()) + " |")
     return "\n".join(out)
 
 

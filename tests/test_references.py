@@ -17,6 +17,7 @@ from pathlib import Path
 
 import pytest
 
+from mubot.cpg import load_cpg
 from mubot.sim import SimConfig, simulate, sine
 from mubot.train.config import load_train_config
 
@@ -136,3 +137,21 @@ def test_the_benchmarks_marks_are_the_files():
     assert load_train_config("wave-trial1-bo")["evaluation"]["noise_reference"] == wave  # its noise: a share of it
     assert bench_warm_start.REAL_BEST_KNOWN == _refs()["mubot-5-stand-in"]["thesis-trial1"]["spaces"]["thesis"]["reward"]
     assert bench_warm_start.REAL == _refs()["mubot-5-stand-in"]["thesis-trial1"]["robot_sets"]
+
+
+def test_the_trial_two_warm_start_is_the_files_trial_one_gait():
+    """cpg preset thesis-trial1-best (fast-trial2's and thesis-trial2-pgpe's start) holds trial 1's
+    best known gait in the Table 4-1 CPG's space as the file has it, with Table 4-1's structure,
+    initial state and bounds."""
+    gait = _refs()["mubot-5"]["thesis-trial1"]["spaces"]["thesis"]["gait"]
+    warm, table41 = load_cpg("thesis-trial1-best"), load_cpg("thesis-table-4-1")
+    names = warm.space.names
+    assert names == table41.space.names
+    assert warm.space.defaults().tolist() == [gait[k] for k in names]
+    assert warm.space.lower().tolist() == table41.space.lower().tolist()
+    assert warm.space.upper().tolist() == table41.space.upper().tolist()
+    strip = ("name", "description", "parameters", "search")
+    assert {k: v for k, v in warm.to_table().items() if k not in strip} == \
+        {k: v for k, v in table41.to_table().items() if k not in strip}
+    for preset in ("fast-trial2", "thesis-trial2-pgpe"):
+        assert load_train_config(preset)["cpg"] == "thesis-trial1-best"

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 import json
 import tomllib
 
@@ -175,11 +176,18 @@ def test_cpg_bounds_override_the_cpgs_box_and_keep_the_rest():
 def test_pgpe_presets_share_one_optimizer_and_the_thesis_budgets():
     t1, t2 = resolve(load_train_config("thesis-trial1-pgpe")), resolve(load_train_config("thesis-trial2-pgpe"))
     th1, th2 = resolve(load_train_config("thesis-trial1")), resolve(load_train_config("thesis-trial2"))
-    assert t1.optimizer == t2.optimizer and t1.optimizer.space == "log" and t1.optimizer.fitness_shaping == "utility"
+    # trial 2 starts from trial 1's best gait with a smaller initial sigma: its optimizer is otherwise trial 1's
+    assert replace(t2.optimizer, sigma_init=t1.optimizer.sigma_init) == t1.optimizer
+    assert t1.optimizer.space == "log" and t1.optimizer.fitness_shaping == "utility"
+    assert (t1.optimizer.sigma_init, t2.optimizer.sigma_init) == (0.2, 0.05)
     assert t1.episodes * t1.optimizer.popsize <= th1.episodes * th1.optimizer.popsize
     assert t2.episodes * t2.optimizer.popsize <= th2.episodes * th2.optimizer.popsize
-    for a, b in ((t1, th1), (t2, th2)):  # the same problem as the thesis trial: only the optimizer differs
-        assert (a.sim, a.reward, a.robot.name, a.cpg.to_table()) == (b.sim, b.reward, b.robot.name, b.cpg.to_table())
+    for a, b in ((t1, th1), (t2, th2)):  # the same problem as the thesis trial: only the optimizer (and trial 2's start) differ
+        assert (a.sim, a.reward, a.robot.name) == (b.sim, b.reward, b.robot.name)
+    assert t1.cpg.to_table() == th1.cpg.to_table()
+    assert t2.cpg.name == "thesis-trial1-best"
+    same = ("model", "modules", "coupling", "chain", "feedback_from", "gain_v", "initial", "bounds")
+    assert {k: t2.cpg.to_table()[k] for k in same} == {k: th2.cpg.to_table()[k] for k in same}
 
 
 def test_pgpe_preset_trains_and_resumes_bit_identically(tmp_path):

@@ -50,7 +50,9 @@ SEEDS = (0, 1, 2)
 #: the gait's budget per body: episodes x rollouts of CMA-ES
 EPISODES, ROLLOUTS = 20, 10
 #: the co-design rows' seeds (each a full codesign-trial1 run)
-CODESIGN_SEEDS = (0,)
+CODESIGN_SEEDS = (0, 1, 2)
+#: the fixed-body comparison's seeds (the same search with the body held at mubot-5's)
+FIXED_SEEDS = (0,)
 FACTORS = {
     "body mass (mass_scale)": ("mass_scale", [0.5, 1.0, 2.0]),
     "tail shape": ("tail.shape", ["blunt", "rounded", "pointed"]),
@@ -87,8 +89,8 @@ def _config(sets: list[tuple[str, object]], preset: str = "wave-trial1"):
 def _cached(cfg, tag: str) -> dict:
     digest = hashlib.sha256(cfg.to_toml().encode()).hexdigest()[:12]
     path = OUT / f"{tag}-{cfg.seed}-{digest}.json"
-    if path.is_file():
-        return json.loads(path.read_text())
+    for hit in sorted(OUT.glob(f"*-{cfg.seed}-{digest}.json")):  # one run per configuration, whichever row it came from
+        return json.loads(hit.read_text())
     with tempfile.TemporaryDirectory() as tmp:
         summary = train(cfg, Path(tmp) / "run")
         final = read_json(Path(tmp) / "run" / "final.json")
@@ -126,7 +128,7 @@ def codesign_rows(quick: bool = False) -> list[dict]:
     extra = [("episodes", 3), ("optimizer.rollouts", 6)] if quick else []
     co = [_cached(_config([*extra, ("seed", s)], "codesign-trial1"), "codesign-trial1") for s in seeds]
     fixed = []
-    for s in seeds:
+    for s in FIXED_SEEDS:
         data = load_train_config("codesign-trial1")
         data.pop("search")
         fixed.append(_cached(resolve(set_values(data, [*extra, ("seed", s)])), "codesign-trial1-fixed-body"))
@@ -172,8 +174,9 @@ def reference_line() -> str:
 def note(rows: list[dict]) -> str:
     n = len(rows[0]["runs"]) if rows else 0
     return (f"{n} seeds per body (fewer than the project's 8 for tables: the study's budget), the gait re-learned on each "
-            f"body by CMA-ES in {EPISODES} x {ROLLOUTS} rollouts; co-design rows: {len(CODESIGN_SEEDS)} seed(s) at "
-            f"codesign-trial1's own budget. Speed: the final mean's over 8-11 s; dt/4: its largest relative change at a "
+            f"body by CMA-ES in {EPISODES} x {ROLLOUTS} rollouts; co-design rows: {len(CODESIGN_SEEDS)} seeds of "
+            f"codesign-trial1 and {len(FIXED_SEEDS)} of the same search with the body held at mubot-5's, each at "
+            f"codesign-trial1's budget (90 x 16). Speed: the final mean's over 8-11 s; dt/4: its largest relative change at a "
             f"quarter of the step; a row with runs moving > 1 % there is not a result. {reference_line()}.")
 
 

@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mubot.sim import SimConfig
 from mubot.train.config import apply_overrides, load_train_config, resolve
 from mubot.train.loop import evaluate, train
 from mubot.train.rundir import read_json
@@ -242,6 +243,22 @@ def needle(rows: list[dict], rel: float = 1e-3, k: int = 16) -> str:
     return "\n".join(out)
 
 
+def power_dt4(rows: list[dict]) -> str:
+    """Each row's final means' power per actuator re-simulated at dt and dt/4 (the verification
+    block re-simulates speed and reward only): the largest relative change."""
+    out = ["| row | seeds | power W/actuator at dt: median [min–max] | largest change at dt/4 |", "| --- | --- | --- | --- |"]
+    for r in rows:
+        preset, sets = parse_spec(r["preset"])
+        runs = [x for x in r["runs"] if x.get("parameters")]
+        cfg = resolve(apply_overrides(load_train_config(preset), sets))
+        X = np.array([[x["parameters"][n] for n in cfg.space.names] for x in runs])
+        p = [evaluate(cfg, X, sim=SimConfig(duration=cfg.sim.duration, dt=dt, record_rate=cfg.sim.record_rate))
+             .metrics["mean_power_per_actuator_w"] for dt in (cfg.sim.dt, cfg.sim.dt / 4)]
+        change = float(np.max(np.abs(p[0] - p[1]) / p[1]))
+        out.append(f"| `{label(r['preset'])}` | {len(runs)} | {np.median(p[0]):.3g} [{p[0].min():.3g}–{p[0].max():.3g}] | {_pct(change)} |")
+    return "\n".join(out)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("specs", nargs="*", help="rows: PRESET or PRESET,KEY=VALUE,... (default: every preset listed)")
@@ -249,10 +266,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--markdown", action="store_true", help="the table as markdown")
     ap.add_argument("--detail", action="store_true", help="each seed's figures, gait and parameters (markdown)")
     ap.add_argument("--needle", action="store_true", help="each seed's answer beside 16 neighbours 0.1 %% away (markdown)")
+    ap.add_argument("--power-dt4", action="store_true", help="each row's power per actuator at dt and dt/4 (markdown)")
     ap.add_argument("--cached", action="store_true", help="only the runs already cached (trains nothing)")
     args = ap.parse_args(argv)
     rows = run(presets=args.specs or None, seeds=tuple(range(args.seeds)), cached_only=args.cached)
-    print(needle(rows) if args.needle else detail(rows) if args.detail else markdown(rows) if args.markdown else table(rows))
+    print(power_dt4(rows) if args.power_dt4 else needle(rows) if args.needle else detail(rows) if args.detail else markdown(rows) if args.markdown else table(rows))
     return 0
 
 

@@ -9,15 +9,19 @@ head speed over the reward's window (trial 1: the final 3 s of 11 s, eq. 3.2; tr
 
 from __future__ import annotations
 
+import math
 import sys
 from dataclasses import replace
 
 import numpy as np
 
+from mubot.cpg import cpg_controller
 from mubot.optim import new_key
 from mubot.optim.cmaes import CMAES, CMAESConfig
 from mubot.rewards import REWARD_PRESETS, absolute_window
 from mubot.sim import SimConfig, simulate, sine
+from mubot.sim.controllers import matsuoka
+from mubot.sim.kernel import CONTROLLER_H_LAMBDA
 from mubot.train.config import apply_overrides, load_train_config, resolve
 from mubot.train.loop import evaluate
 
@@ -70,10 +74,11 @@ def sine_grid(amplitudes, frequencies, lags, dt: float) -> dict:
 
 
 def cmaes_search(objective, x0, lower, upper, popsize: int, generations: int, sigma0: float, seed: int = 0,
-                 restarts: str = "none", label: str = "CMA-ES") -> dict:
-    """Maximise ``objective`` (N, d) → rewards (N,) with the project's CMA-ES (box-normalised);
-    returns the best rollouts seen (``top``: up to 5, best first; the start and the final mean
-    among them) and the final mean's reward."""
+                 restarts: str = "none", label: str = "CMA-ES", budget: int | None = None) -> dict:
+    """Maximise ``objective`` (N, d) → rewards (N,) with the project's CMA-ES (box-normalised)
+    for ``generations`` generations, or until ``budget`` rollouts are spent where given (IPOP's
+    restarts double the population); returns the best rollouts seen (``top``: up to 5, best first;
+    the start and the final mean among them) and the final mean's reward."""
     opt = CMAES(CMAESConfig(popsize=popsize, sigma0=sigma0, restarts=restarts), np.asarray(x0, float), np.ones(len(x0)),
                 np.asarray(lower, float), np.asarray(upper, float))
     key = new_key(seed)
@@ -81,6 +86,8 @@ def cmaes_search(objective, x0, lower, upper, popsize: int, generations: int, si
     start = np.asarray(x0, float)[None]
     seen_x, seen_r, n = [start], [np.asarray(objective(start), dtype=float)], 1
     for g in range(generations):
+        if budget is not None and n >= budget:
+            break
         X, state = opt.ask(state, key)
         r = np.asarray(objective(X), dtype=float)
         state = opt.tell(state, X, r)
@@ -128,6 +135,13 @@ def verify_cpg(cfg, X: np.ndarray) -> list[dict]:
         for row, ri, vi in zip(rows, ev.rewards, ev.metrics["mean_forward_speed_m_s"]):
             row["reward" + key], row["speed_m_s" + key] = float(ri), float(vi)
     return rows
+
+
+def parts_per_step(cfg, x) -> int:
+    """Parts the time loop splits each step of the CPG parameter vector ``x`` into (h λ ≤ 0.5 on
+    the CPG's fastest mode, ``sim.kernel.controller_substeps``): its cost per step."""
+    ctl = cpg_controller([cfg.space.network(np.asarray(x, dtype=float))], cfg.robot.n_joints)
+    return max(1, math.ceil(cfg.sim.dt * matsuoka.fastest_rate(ctl.rows[0]) / CONTROLLER_H_LAMBDA - 1e-9))
 
 
 def on_bounds(x, lower, upper, names) -> list[str]:

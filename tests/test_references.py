@@ -15,15 +15,18 @@ import re
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from mubot.cpg import load_cpg
 from mubot.sim import SimConfig, simulate, sine
-from mubot.train.config import load_train_config
+from mubot.train.config import apply_overrides, load_train_config, resolve
+from mubot.train.loop import evaluate
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "benchmarks"))
 import bench_warm_start  # noqa: E402  (the benchmarks' marks)
+import reference_quotes  # noqa: E402
 import sample_efficiency  # noqa: E402
 
 FILE = REPO / "benchmarks" / "references.json"
@@ -106,6 +109,19 @@ def test_the_trial_one_sine_reference_is_what_the_simulator_gives_now():
     assert g["clipped"] == (g["amplitude_v"] > 15.0)
 
 
+def test_the_trial_one_wave_reference_is_what_the_simulator_gives_now():
+    """The wave CPG's entry, a stiff network the time loop splits each step for (h λ <= 0.5): a
+    kernel change that moves it fails here, not silently in the docs."""
+    e = _refs()["mubot-5"]["thesis-trial1"]["spaces"]["wave"]
+    g = e["gait"]
+    cfg = resolve(apply_overrides(load_train_config(g["preset"]),
+                                  ["evaluation.starts=1", "evaluation.ramp_s=0.0", f"sim.dt_s={g['dt_s']!r}"]))
+    ev = evaluate(cfg, np.array([[g[n] for n in cfg.space.names]]))
+    assert cfg.cpg.to_table().get("name") == g["cpg"] and cfg.sim.dt == e["dt_s"]
+    assert float(ev.metrics["mean_forward_speed_m_s"][0]) == pytest.approx(e["speed_m_s"], rel=1e-6)
+    assert float(ev.rewards[0]) == pytest.approx(e["reward"], rel=1e-6)
+
+
 def _quotes():
     for path in DOCS:
         for i, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1):
@@ -128,6 +144,18 @@ def test_docs_quote_the_references_as_the_file_has_them():
         assert value == round(expected, decimals), f"{where}: {value} printed, the file gives {expected}"
 
 
+def test_the_quotes_are_regenerated_from_the_file_at_their_printed_decimals():
+    """``python benchmarks/references.py --quotes`` rewrites each marked figure from the file."""
+    refs = {"r": {"t": {"speed_m_s": 0.39546, "rollouts": 12345, "spaces": {"s": {"reward": -2.5}}}}}
+    text = ("a 0.1 m/s<!-- ref r t speed_m_s --> b 7<!-- ref r t rollouts --> c 1,000<!-- ref r t rollouts --> "
+            "d −1.00<!-- ref r t/s reward --> e 10.0 %<!-- share 0.2 r t speed_m_s -->")
+    assert reference_quotes.requote(text, refs) == ("a 0.4 m/s<!-- ref r t speed_m_s --> b 12345<!-- ref r t rollouts --> "
+                                                    "c 12,345<!-- ref r t rollouts --> d −2.50<!-- ref r t/s reward --> "
+                                                    "e 50.6 %<!-- share 0.2 r t speed_m_s -->")
+    table = "| robot, task | parameter space | speed m/s (at dt/4) | reward | gait |\n| x |"
+    assert reference_quotes.retable(f"p\n{table.replace('x', 'old')}\n| older |\n\nq", table) == f"p\n{table}\n\nq"
+
+
 def test_the_benchmarks_marks_are_the_files():
     refs = _refs()["mubot-5"]
     assert sample_efficiency.BEST_KNOWN == {"thesis-trial1": refs["thesis-trial1"]["spaces"]["thesis"]["reward"],
@@ -139,15 +167,21 @@ def test_the_benchmarks_marks_are_the_files():
     assert bench_warm_start.REAL == _refs()["mubot-5-stand-in"]["thesis-trial1"]["robot_sets"]
 
 
-def test_the_trial_two_warm_start_is_the_files_trial_one_gait():
-    """cpg preset thesis-trial1-best (fast-trial2's and thesis-trial2-pgpe's start) holds trial 1's
-    best known gait in the Table 4-1 CPG's space as the file has it, with Table 4-1's structure,
-    initial state and bounds."""
-    gait = _refs()["mubot-5"]["thesis-trial1"]["spaces"]["thesis"]["gait"]
+def test_the_trial_two_warm_start_is_within_two_percent_of_the_files_trial_one_gait():
+    """cpg preset thesis-trial1-best (fast-trial2's and thesis-trial2-pgpe's start) holds a trial-1
+    gait in Table 4-1's box (the file's best is at u = 43, above that box's 30) that swims within
+    2 % of the file's best in the Table 4-1 CPG's space, with Table 4-1's structure, initial state
+    and bounds."""
+    e = _refs()["mubot-5"]["thesis-trial1"]["spaces"]["thesis"]
     warm, table41 = load_cpg("thesis-trial1-best"), load_cpg("thesis-table-4-1")
     names = warm.space.names
     assert names == table41.space.names
-    assert warm.space.defaults().tolist() == [gait[k] for k in names]
+    x = warm.space.defaults()
+    assert np.all(x >= table41.space.lower()) and np.all(x <= table41.space.upper())
+    cfg = resolve(apply_overrides(load_train_config(e["gait"]["preset"]),
+                                  ["evaluation.starts=1", "evaluation.ramp_s=0.0", f"sim.dt_s={e['dt_s']!r}"]))
+    reward = float(evaluate(cfg, x[None]).rewards[0])
+    assert 0.98 * e["reward"] <= reward <= e["reward"]  # measured 2.8662 against 2.9050
     assert warm.space.lower().tolist() == table41.space.lower().tolist()
     assert warm.space.upper().tolist() == table41.space.upper().tolist()
     strip = ("name", "description", "parameters", "search")

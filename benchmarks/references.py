@@ -86,14 +86,14 @@ THESIS_T2_BEST = {"b": 3.321783947749249, "tau1": 0.027878187636757604, "tau2": 
 STAND_IN_BEST = {"b": 1.872155681983445, "tau1": 0.0077002490580683185, "tau2": 0.15020638196584016,
                  "a": 1.5462502165260013, "w": 0.0015994732071409274, "u": 33.21810951748433}
 #: budgets against the searches' of before the kernel split stiff steps (452, 152, 202, 202
-#: rollouts): trial 1's wave CPG 5× (2,250), both thesis-CPG searches 10× (2,000), trial 2's wave 1×: what
+#: rollouts): trial 1's wave CPG 5× (2,250), both thesis-CPG searches 10× (2,000), trial 2's wave 3× (450): what
 #: fitted an hour of a 2-core machine shared with four other jobs (an 11 s wave rollout at
 #: τ1 ≈ 3 ms, 4 parts a step, cost about 1 s of wall there; the thesis CPG's about a third).
 #: The searches from an earlier answer take σ0 0.02 of the box: the box's τ1 spans 200 times the
 #: answer's, so 0.1 of it samples mostly far from the answer
 CPG_SEARCH = {
     ("wave", "thesis-trial1"): ("wave-trial1", WAVE_BOX, None, 15, 1000, 0.2, "ipop", 2250),
-    ("wave", "thesis-trial2"): ("wave-trial2", WAVE_BOX, WAVE_T2_BEST, 10, 1000, 0.02, "ipop", 150),
+    ("wave", "thesis-trial2"): ("wave-trial2", WAVE_BOX, WAVE_T2_BEST, 10, 1000, 0.02, "ipop", 450),
     ("thesis", "thesis-trial1"): ("thesis-trial1-cmaes", THESIS_BOX, THESIS_IPOP_BEST, 10, 1000, 0.02, "ipop", 2000),
     ("thesis", "thesis-trial2"): ("fast-trial2", THESIS_BOX, THESIS_T2_BEST, 10, 1000, 0.02, "ipop", 2000),
 }

@@ -5,7 +5,8 @@ seeds, 100 rollouts, ``[evaluation] noise`` of 5 % and 10 % of the wave space's 
 (benchmarks/references.json) — scored on the answer re-simulated without noise, and each seed's
 answer re-simulated at a quarter of the step. A table of bench_sample_efficiency.py (its cache).
 
-Run: ``python benchmarks/run.py noisy-robot`` (about 64 runs of 30–150 s on one core)."""
+Run: ``python benchmarks/run.py noisy-robot`` (64 runs; on the shared 2-core machine at load 8–10 a BO run took 2–8 min,
+an Optuna GP run 2–3 min, a TPE run 1 min)."""
 
 from __future__ import annotations
 

@@ -186,6 +186,17 @@ def test_wave_preset_phase_bias_and_amplitude_mode(tmp_path):
     assert np.abs(V[int(round(8.0 / DT)):]).max() == pytest.approx(7.5, abs=0.3)  # the amplitude mode's peak (20 Hz samples)
 
 
+def test_a_stiff_network_is_exported_at_the_simulators_split_step(tmp_path):
+    """The time loop splits a 2 ms step into parts while the CPG is stiff (h λ ≤ 0.5): a learned
+    wave CPG with τ1 = 5 ms takes 2 parts, so its C code steps at 1 ms, and its trace is mubot's
+    network integrated at 1 ms; Table 4-1's CPG keeps the 2 ms step."""
+    stiff = from_cpg(load_cpg(Path(__file__).parent / "data" / "wave-trial1-seed41.toml"))
+    assert prepare(stiff).step_s == 0.001 and prepare(from_cpg("thesis-table-4-1")).step_s == 0.002
+    assert prepare(stiff, step_s=0.002).step_s == 0.002  # an explicit step is the caller's
+    write_c(stiff, tmp_path)
+    assert "integrator: RK4, step 0.001 s" in (tmp_path / "mubot_cpg.h").read_text()
+
+
 def test_actuator_limit_clips_the_output(tmp_path):
     spec = cpg_from_dict(dict(load_cpg("thesis-table-2-2").to_table(), name="loud", gain_v=4.0))
     write_c(from_cpg(spec), tmp_path)

@@ -24,6 +24,7 @@ def _files(d: Path, res: dict) -> dict[str, str]:
 
     from ..cpg import integrate, load_cpg, write_cpg_toml
     from ..export.c import write_c
+    from ..export.sources import from_cpg
     from ..outputs import atomic_dir
     from ..sim.io import write_voltages_csv
     from ..train.loop import _learned_parameters
@@ -33,7 +34,7 @@ def _files(d: Path, res: dict) -> dict[str, str]:
     with atomic_dir(out, overwrite=True, field="asks", ours=FILES) as tmp:
         toml = write_cpg_toml(tmp / "cpg.toml", cfg.cpg, name=f"{cfg.name}-{res['id']}", description=f"mubot ask {res['id']}",
                               parameters=_learned_parameters(cfg, res["vector"]))
-        write_c(load_cpg(toml), tmp / "c", robot=cfg.robot, step_s=cfg.sim.dt)
+        write_c(from_cpg(load_cpg(toml), cfg.robot, step_s=cfg.sim.dt), tmp / "c")  # the run's step, split as mubot splits it
         net = cfg.space.network(res["vector"])
         traj = integrate(net, cfg.sim.duration, dt=min(cfg.sim.dt, 1e-3), record_rate=cfg.control_rate)
         lim = cfg.robot.joints[0].actuator.voltage_limit

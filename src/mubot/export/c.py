@@ -28,6 +28,8 @@ from ..cpg import CPGSpec, MatsuokaNetwork, ModularNetwork, OriginalNetwork, com
 from ..errors import ConfigError, check_number
 from ..robot import Robot, load_robot
 from ..sim.config import DEFAULT_DT
+from ..sim.controllers import matsuoka
+from ..sim.kernel import CONTROLLER_H_LAMBDA
 from ..version import __version__
 from .sources import ExportSource, from_cpg, network_lines
 from .templates import HEADER, SOURCE, TRACE
@@ -74,7 +76,8 @@ def prepare(source: ExportSource | CPGSpec | ModularNetwork | OriginalNetwork | 
             step_s: float | None = None) -> CExport:
     """The compiled network and its context. An :class:`ExportSource` brings its robot and step;
     a CPG spec is resized to ``robot``'s joints; a network must have one output per joint.
-    ``step_s``: the RK4 step (s), default the source's (2 ms, the simulator's)."""
+    ``step_s``: the RK4 step (s), default the source's (2 ms, the simulator's) over the parts the
+    simulator splits it into for a stiff network (:func:`split_parts`)."""
     src = source if isinstance(source, ExportSource) else None
     if isinstance(source, CPGSpec):
         src = from_cpg(source, robot)
@@ -85,8 +88,10 @@ def prepare(source: ExportSource | CPGSpec | ModularNetwork | OriginalNetwork | 
             raise ConfigError(f"export: expected a CPG spec, a network or an ExportSource, got {type(source).__name__}")
         rob = load_robot(robot)
         src = ExportSource(source, rob, DEFAULT_DT, 20.0, "cpg", (f"robot: {rob.name}, {rob.n_joints} joints",))
-    step = check_number(src.step_s if step_s is None else step_s, "step_s", minimum=1e-6, maximum=0.05)
     gen = compile_networks([src.network])[0]
+    if step_s is None:
+        step_s = src.step_s / split_parts(gen, src.step_s)
+    step = check_number(step_s, "step_s", minimum=1e-6, maximum=0.05)
     nj = src.robot.n_joints
     if gen.n_outputs != nj:
         raise ConfigError(f"cpg: the network has {gen.n_outputs} outputs; the robot {src.robot.name!r} has {nj} joints")
@@ -100,6 +105,14 @@ def prepare(source: ExportSource | CPGSpec | ModularNetwork | OriginalNetwork | 
     lines.append(f"voltage limit (V) per joint: {', '.join(f'{v:g}' for v in vmax)}")
     lines.append(f"integrator: RK4, step {step!r} s, cut at the kinks of max(0, x); control rate {src.control_rate_hz:g} Hz")
     return CExport(gen, vmax, float(step), float(src.control_rate_hz), src.name, _labels(src.network, gen.n), tuple(lines))
+
+
+def split_parts(gen: MatsuokaNetwork, dt: float) -> int:
+    """Parts the simulator's time loop splits a step of ``dt`` s into for this network
+    (``sim.kernel.controller_substeps``: h λ ≤ CONTROLLER_H_LAMBDA on its fastest mode); the
+    exported step is the run's step over these, so that the C code integrates what mubot did."""
+    rate = matsuoka.fastest_rate(gen.controller_row())
+    return max(1, int(math.ceil(dt * rate / CONTROLLER_H_LAMBDA - 1e-9)))
 
 
 def _derived_lines(net, gen: MatsuokaNetwork) -> list[str]:

@@ -116,9 +116,12 @@ def test_bad_compliance_and_end_settings_are_refused():
     for change, message in [({"joints": {"damping_nms_per_rad": -1.0}}, "joints.damping_nms_per_rad: must be >= 0"),
                             ({"joints": {"stops": "soft"}}, "joints.stops: expected one of hard, compliant, none"),
                             ({"body": {"segments": 3, "head": "flat"}}, "body.head: expected one of blunt, rounded, pointed"),
-                            ({"hydrodynamics": {"c_x": 1.0}}, "hydrodynamics.c_x: unknown key")]:
+                            ({"hydrodynamics": {"c_d": -1.0}}, "hydrodynamics.c_d: must be >= 0")]:
         with pytest.raises(ConfigError, match=message):
             robot_from_dict({**base, **change})
+    # which coefficients exist is the physics' to say: a key no term reads is refused by build_model
+    with pytest.raises(ConfigError, match="hydrodynamics.c_x: unknown key; allowed keys: c_d, c_f, c_m, form_drag"):
+        build_model(robot_from_dict({**base, "hydrodynamics": {"c_x": 1.0}}))
     with pytest.raises(ConfigError, match="fluid.joint_stops: moved to robot.joints.stops"):
         from mubot.physics import fluid_from_dict
 

@@ -111,9 +111,15 @@ startup_trials = 2
 """
 
 
+def _sigint_default() -> None:
+    # a shell's background job starts with SIGINT ignored, and Python then installs no Ctrl-C
+    # handler: the child gets a terminal's disposition, whatever runs the tests
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _mubot(*args: str, **kw) -> subprocess.Popen:
     env = {**os.environ, "PYTHONPATH": str(Path(mubot.__file__).parents[1])}
-    return subprocess.Popen([sys.executable, "-m", "mubot", *args], env=env, text=True,
+    return subprocess.Popen([sys.executable, "-m", "mubot", *args], env=env, text=True, preexec_fn=_sigint_default,
                             **{"stdout": subprocess.PIPE, "stderr": subprocess.PIPE, **kw})
 
 

@@ -29,7 +29,7 @@ from ..errors import ConfigError, check_number
 from ..robot import Robot, load_robot
 from ..sim.config import DEFAULT_DT
 from ..sim.controllers import matsuoka
-from ..sim.kernel import CONTROLLER_H_LAMBDA
+from ..sim.kernel import parts_for_rate
 from ..version import __version__
 from .sources import ExportSource, from_cpg, network_lines
 from .templates import HEADER, SOURCE, TRACE
@@ -109,10 +109,9 @@ def prepare(source: ExportSource | CPGSpec | ModularNetwork | OriginalNetwork | 
 
 def split_parts(gen: MatsuokaNetwork, dt: float) -> int:
     """Parts the simulator's time loop splits a step of ``dt`` s into for this network
-    (``sim.kernel.controller_substeps``: h λ ≤ CONTROLLER_H_LAMBDA on its fastest mode); the
+    (``sim.kernel.controller_substeps``: h λ ≤ 0.5 on its fastest mode); the
     exported step is the run's step over these, so that the C code integrates what mubot did."""
-    rate = matsuoka.fastest_rate(gen.controller_row())
-    return max(1, int(math.ceil(dt * rate / CONTROLLER_H_LAMBDA - 1e-9)))
+    return int(parts_for_rate(dt, matsuoka.fastest_rate(gen.controller_row())))
 
 
 def _derived_lines(net, gen: MatsuokaNetwork) -> list[str]:

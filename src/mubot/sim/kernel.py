@@ -612,11 +612,18 @@ def compliant_substeps(P, q, qd, dt, S, Wk, M):  # pragma: no cover - compiled
 CONTROLLER_H_LAMBDA = 0.5
 
 
+@jit()
+def parts_for_rate(dt, rate):  # pragma: no cover - compiled
+    """Parts a step of ``dt`` (s) is split into so that h λ ≤ CONTROLLER_H_LAMBDA for a mode of
+    ``rate`` (1/s); also what the C export steps a network at (``export.c.split_parts``)."""
+    return max(1, int(math.ceil(dt * rate / CONTROLLER_H_LAMBDA - 1e-9)))
+
+
 @jit(inline=True)
 def controller_substeps(kind, row, dt):  # pragma: no cover - compiled
-    """Parts every step of ``dt`` is split into so that h λ ≤ CONTROLLER_H_LAMBDA for the
-    controller's fastest mode (1 for the thesis's CPGs at 2 ms: τ1 ≈ 28 ms)."""
-    return max(1, int(math.ceil(dt * dispatch.fastest_rate(kind, row) / CONTROLLER_H_LAMBDA - 1e-9)))
+    """Parts every step of ``dt`` is split into for the controller's fastest mode (1 for the
+    thesis's CPGs at 2 ms: τ1 ≈ 28 ms)."""
+    return parts_for_rate(dt, dispatch.fastest_rate(kind, row))
 
 
 @jit()

@@ -10,6 +10,7 @@ import pytest
 from mubot.optim import key_from_dict, key_to_dict, new_key
 from mubot.physics import Fluid
 from mubot.robot import load_robot
+from mubot.train.loop import Interrupted, train
 
 
 def constant_k_robot(name: str = "mubot-5"):
@@ -47,3 +48,15 @@ def run_optimizer(opt, f, rounds: int, seed: int = 0, checkpoint_at: int | None 
 @pytest.fixture
 def rng():
     return np.random.default_rng(20261215)
+
+
+def interrupt_at_episode(cfg, run_dir, episode: int = 2) -> Interrupted:
+    """Train ``cfg`` into ``run_dir`` with Ctrl-C pressed once ``episode`` episodes are done (the
+    progress callback raises KeyboardInterrupt, as the signal would): the Interrupted it ends with."""
+    def stop(p: dict) -> None:
+        if p["episode"] == episode:
+            raise KeyboardInterrupt
+
+    with pytest.raises(Interrupted) as exc:
+        train(cfg, run_dir, progress=stop)
+    return exc.value

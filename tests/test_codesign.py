@@ -25,7 +25,9 @@ from mubot.report.run_report import load_run_rollout, make_report
 from mubot.robot.design import ACTUATOR_DEPTH_M, ACTUATOR_WIDTH_M, body_space_from_dict
 from mubot.sim import SimConfig, simulate, sine
 from mubot.train.config import apply_overrides, load_train_config, resolve
-from mubot.train.loop import Interrupted, evaluate, train
+from mubot.train.loop import evaluate, train
+
+from .conftest import interrupt_at_episode
 
 REPO = Path(__file__).resolve().parents[1]
 SMALL = ["episodes=4", "optimizer.rollouts=6", "sim.duration_s=2.0",
@@ -148,13 +150,7 @@ def test_learned_body_reproduces_the_run_in_simulate_and_loads_in_mujoco(tmp_pat
 def test_categorical_parameters_round_trip_through_checkpoints_and_resume(tmp_path):
     cfg = _cfg()
     train(cfg, tmp_path / "full")
-
-    def stop_at_2(p):
-        if p["episode"] == 2:
-            raise KeyboardInterrupt
-
-    with pytest.raises(Interrupted):
-        train(cfg, tmp_path / "cut", progress=stop_at_2)
+    interrupt_at_episode(cfg, tmp_path / "cut")
     assert main(["train", "--resume", str(tmp_path / "cut"), "--episodes", "4", "--json", "--quiet"]) == 0
     for f in SAME:
         assert (tmp_path / "full" / f).read_bytes() == (tmp_path / "cut" / f).read_bytes(), f

@@ -15,7 +15,9 @@ from mubot.rewards import REWARD_PRESETS, Reward, RewardTerm, reward_from_spec
 from mubot.sim import SimConfig, sine, simulate
 from mubot.sim.io import read_voltages_csv
 from mubot.train.config import apply_overrides, load_train_config, resolve
-from mubot.train.loop import Interrupted, train
+from mubot.train.loop import train
+
+from .conftest import interrupt_at_episode
 
 SMALL = ["episodes=4", "optimizer.rollouts=4", "sim.duration_s=2.0",
          'reward={terms = [{type = "forward_velocity", weight = 0.01, window = [1.0, 2.0]}]}']
@@ -59,14 +61,7 @@ def test_run_directory_is_complete_and_reruns_identically(tmp_path):
 def test_resume_after_ctrl_c_is_bit_identical(tmp_path):
     cfg = _cfg()
     train(cfg, tmp_path / "full")
-
-    def stop_at_2(p):
-        if p["episode"] == 2:
-            raise KeyboardInterrupt
-
-    with pytest.raises(Interrupted) as exc:
-        train(cfg, tmp_path / "cut", progress=stop_at_2)
-    assert exc.value.episodes_done == 2
+    assert interrupt_at_episode(cfg, tmp_path / "cut").episodes_done == 2
     ck = json.loads((tmp_path / "cut" / "checkpoint.json").read_text())
     assert ck["episodes_done"] == 2
     assert "interrupted" in (tmp_path / "cut" / "train.log").read_text()
@@ -193,13 +188,7 @@ def test_pgpe_presets_share_one_optimizer_and_the_thesis_budgets():
 def test_pgpe_preset_trains_and_resumes_bit_identically(tmp_path):
     cfg = resolve(apply_overrides(load_train_config("thesis-trial1-pgpe"), SMALL))
     train(cfg, tmp_path / "full")
-
-    def stop_at_2(p):
-        if p["episode"] == 2:
-            raise KeyboardInterrupt
-
-    with pytest.raises(Interrupted):
-        train(cfg, tmp_path / "cut", progress=stop_at_2)
+    interrupt_at_episode(cfg, tmp_path / "cut")
     assert main(["train", "--resume", str(tmp_path / "cut"), "--episodes", "4", "--json", "--quiet"]) == 0
     for f in SAME:
         assert (tmp_path / "full" / f).read_bytes() == (tmp_path / "cut" / f).read_bytes(), f

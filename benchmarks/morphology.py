@@ -25,8 +25,8 @@ import copy
 import hashlib
 import json
 import os
+import shutil
 import sys
-import tempfile
 import tomllib
 from pathlib import Path
 
@@ -91,10 +91,12 @@ def _cached(cfg, tag: str) -> dict:
     path = OUT / f"{tag}-{cfg.seed}-{digest}.json"
     for hit in sorted(OUT.glob(f"*-{cfg.seed}-{digest}.json")):  # one run per configuration, whichever row it came from
         return json.loads(hit.read_text())
-    with tempfile.TemporaryDirectory() as tmp:
-        summary = train(cfg, Path(tmp) / "run")
-        final = read_json(Path(tmp) / "run" / "final.json")
-        robot = (Path(tmp) / "run" / ("robot_learned.toml" if cfg.design.body else "robot.toml")).read_text()
+    run_dir = OUT / "runs" / path.stem  # kept: its robot_learned.toml, cpg_learned.toml and report
+    if run_dir.exists():  # a run killed before its row was written starts again
+        shutil.rmtree(run_dir)
+    summary = train(cfg, run_dir)
+    final = read_json(run_dir / "final.json")
+    robot = (run_dir / ("robot_learned.toml" if cfg.design.body else "robot.toml")).read_text()
     fin = final["final"]
     row = {"tag": tag, "seed": cfg.seed, "speed": summary["final_speed_m_s"], "reward": summary["final_reward"],
            "cot": fin.get("cost_of_transport_j_per_kg_m"), "power": fin["power_per_actuator_w"],

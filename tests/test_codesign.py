@@ -22,7 +22,7 @@ from mubot.physics import Fluid
 from mubot.physics.model import model_for
 from mubot.robot import PRESETS, load_robot, robot_from_dict
 from mubot.report.run_report import load_run_rollout, make_report
-from mubot.robot.design import ACTUATOR_DEPTH_M, ACTUATOR_WIDTH_M, body_space_from_dict
+from mubot.robot.design import ACTUATOR_DEPTH_M, ACTUATOR_WIDTH_M, body_space_from_dict, constraints_at
 from mubot.sim import SimConfig, simulate, sine
 from mubot.train.config import apply_overrides, load_train_config, resolve
 from mubot.train.loop import evaluate, train
@@ -87,6 +87,29 @@ def test_no_sampled_body_is_below_the_actuator_section(rng):
     # a box that reaches below the section is refused before any rollout, naming the bound
     with pytest.raises(ConfigError, match=r"^search.body.tail.width_m: lower bound 0.015 m is below the actuator section"):
         _cfg("search.body.tail.width_m=[0.015, 0.04]")
+
+
+@pytest.mark.parametrize("size", ["length", "volume"])
+def test_no_sampled_body_changes_a_held_length_or_volume(rng, size):
+    cfg = _cfg(f"search.size={size}", "search.mass=fixed")
+    base = load_robot("mubot-5")
+    held = base.length if size == "length" else sum(s.volume() for s in base.segments)
+    lo, hi = cfg.design.lower(), cfg.design.upper()
+    X = np.vstack([lo + (hi - lo) * rng.random((200, lo.size)), lo, hi])
+    lengths = set()
+    for b in cfg.design.bodies(X):
+        r = b.robot
+        got = r.length if size == "length" else sum(s.volume() for s in r.segments)
+        assert got == pytest.approx(held, rel=1e-12)
+        assert r.mass() == pytest.approx(base.mass(), rel=1e-12)  # mass = "fixed" over the held size
+        lengths.add(round(r.length, 9))
+    assert (len(lengths) == 1) == (size == "length")  # a held volume moves the length
+    top = cfg.design.body.body(X[-1, cfg.space.dim:])  # the box's top: the longest, deepest fin
+    assert top.robot.segments[-1].depth[1] == pytest.approx(0.08)
+    assert f"size.{size}" in constraints_at(cfg.design.body, top)["active"]
+    assert cfg.table["search"]["size"] == size and "size" not in _cfg().table["search"]
+    with pytest.raises(ConfigError, match=rf"^search.body.length_m: the size constraint is '{size}' \(search.size\) and sets"):
+        _space({"length_m": [0.1, 0.2]}, size=size)
 
 
 def test_a_refused_body_is_a_penalised_rollout_with_its_reason():
@@ -170,6 +193,7 @@ def test_categorical_parameters_round_trip_through_checkpoints_and_resume(tmp_pa
     ("search.body.fin.size_m=[0.0, 0.1]", "search.body: unknown parameter 'fin.size_m'; parameters: length_m, segment.ratio,"),
     ("search.body.mass_scale=[0.5, 2.0]", "search.body.mass_scale: the mass constraint is 'neutral' (search.mass)"),
     ("search.mass=light", "search.mass: expected one of neutral, fixed, free"),
+    ("search.size=area", "search.size: expected one of free, length, volume"),
     ("search.body.taper.exponent=[2.0, 1.0]", "search.body.taper.exponent: expected [lower, upper] with lower < upper"),
     ("search.body.head.depth_m=[0.02, 0.05]", "search.body.head.depth_m: lower bound 0.02 m is below the actuator section"),
 ])

@@ -24,7 +24,7 @@ Parameters (the keys of ``[search] body`` in a training configuration; SI units)
   mass_scale                   body mass / the neutrally buoyant mass ρ_fluid × volume (mass = "free" only)
   joints.stiffness_nm_per_rad, joints.damping_nms_per_rad   the joints' spring and damper (N m/rad, N m s/rad)
 
-Constraints (``[search] actuator_section``, ``mass``):
+Constraints (``[search] actuator_section``, ``mass``, ``size``):
 
   actuator_section  every segment end at a joint holds that joint's two magnets and coil (thesis ch. 1,
                     Fig. 1-2), so its section is at least ACTUATOR_WIDTH_M × ACTUATOR_DEPTH_M: mubot-5's
@@ -35,6 +35,11 @@ Constraints (``[search] actuator_section``, ``mass``):
                     "fixed": the base robot's total mass, spread uniformly over the designed volume;
                     "free": mass_scale × the neutral mass (ballast; the planar model does not see the
                     buoyancy a real robot would need trimmed).
+  size              "free" (the default): the length follows length_m and the fin; "length": the total length,
+                    fin included, held at the base robot's (the segments before the fin scaled to
+                    L_base − fin.length_m); "volume": the volume held at the base robot's (every length, fin
+                    included, scaled by V_base / V: a segment's volume is linear in its length). With
+                    "length" or "volume", length_m is not searched.
 
 The base robot's ``[[segment]]`` mass and inertia overrides are not carried into a designed body
 (its mass follows the constraint); its joints' range and stops, its actuator and its
@@ -55,7 +60,7 @@ from .io import robot_from_dict
 from .model import END_SHAPES, Robot
 
 __all__ = ["BodySpace", "Body", "body_space_from_dict", "design_table", "CONTINUOUS", "CATEGORICAL",
-           "ACTUATOR_WIDTH_M", "ACTUATOR_DEPTH_M", "MASS_CONSTRAINTS", "FIN_THICKNESS_M", "TIP_RATIO", "constraints_at",
+           "ACTUATOR_WIDTH_M", "ACTUATOR_DEPTH_M", "MASS_CONSTRAINTS", "SIZE_CONSTRAINTS", "FIN_THICKNESS_M", "TIP_RATIO", "constraints_at",
            "on_bound"]
 
 #: the smallest section of a segment end that holds a joint's magnets and coil (module docstring), m
@@ -66,6 +71,7 @@ FIN_THICKNESS_M = 0.003
 #: an end's tip section as a share of the section at its joint, by end shape
 TIP_RATIO = {"blunt": 1.0, "rounded": 0.6, "pointed": 0.3}
 MASS_CONSTRAINTS = ("neutral", "fixed", "free")
+SIZE_CONSTRAINTS = ("free", "length", "volume")
 #: continuous parameters: (smallest lower bound, whether it is strict, what it is)
 CONTINUOUS = {
     "length_m": (0.0, True, "body length without the fin, m"),
@@ -146,6 +152,7 @@ class BodySpace:
     actuator_section: bool = True
     mass: str = "neutral"
     fluid_density: float = 1000.0
+    size: str = "free"
 
     @property
     def names(self) -> list[str]:
@@ -210,6 +217,12 @@ class BodySpace:
             return Body(values, None, None, str(exc))
         return Body(values, table, robot)
 
+    def constraint_table(self) -> dict[str, Any]:
+        """The constraints as a ``[search]`` table's keys (``size`` only where it is not "free": the
+        configurations of runs before it keep their bytes)."""
+        return {"actuator_section": self.actuator_section, "mass": self.mass,
+                **({"size": self.size} if self.size != "free" else {})}
+
     def to_dict(self) -> dict[str, Any]:
         return {**{n: list(self.ranges[n]) for n in self.names if n in self.ranges},
                 **{n: list(self.choices[n]) for n in self.names if n in self.choices}}
@@ -252,9 +265,14 @@ def design_table(space: BodySpace, values: dict[str, Any]) -> dict:
     th, tt = TIP_RATIO[v["head.shape"]], TIP_RATIO[v["tail.shape"]]
     ws = [[w[0] * th, w[0]], *[[w[i], w[i + 1]] for i in range(n - 2)], [w[-1], w[-1] * tt]]
     ds = [[d[0] * th, d[0]], *[[d[i], d[i + 1]] for i in range(n - 2)], [d[-1], d[-1] * tt]]
+    if space.size == "length":  # the segments before the fin take what the fin leaves of the base's length
+        lengths = [x * (base.length - v["fin.length_m"]) / sum(lengths) for x in lengths]
     if v["fin.length_m"] > 0:
         lengths[-1] += v["fin.length_m"]
         ws[-1][1], ds[-1][1] = FIN_THICKNESS_M, v["fin.height_m"]
+    if space.size == "volume":
+        scale = base_volume(base) / _volume(ws, ds, lengths)
+        lengths = [x * scale for x in lengths]
     body: dict[str, Any] = {"segments": n, "segment_lengths_m": lengths, "head": v["head.shape"], "tail": v["tail.shape"]}
     if space.mass == "fixed":
         body["density_kg_m3"] = base.mass(space.fluid_density) / _volume(ws, ds, lengths)
@@ -270,6 +288,11 @@ def design_table(space: BodySpace, values: dict[str, Any]) -> dict:
             table[key] = copy.deepcopy(space.base_table[key])
     table["segment"] = [{"index": i, "width_m": [float(a) for a in ws[i]], "depth_m": [float(a) for a in ds[i]]} for i in range(n)]
     return table
+
+
+def base_volume(robot: Robot) -> float:
+    """A robot's volume, m³ (its segments' elliptic sections, robot/model.py)."""
+    return float(sum(s.volume() for s in robot.segments))
 
 
 def _volume(ws: list, ds: list, lengths: list[float]) -> float:
@@ -296,9 +319,12 @@ def constraints_at(space: BodySpace, body: Body, rel: float = 1e-3) -> dict[str,
            "width_active": bool(space.actuator_section and w <= ACTUATOR_WIDTH_M * (1 + rel)),
            "depth_active": bool(space.actuator_section and d <= ACTUATOR_DEPTH_M * (1 + rel))}
     out["actuator_section"] = act
+    out["size"] = {"kind": space.size, "active": space.size != "free", "total_length_m": r.length,
+                   "volume_m3": base_volume(r)}
     out["on_bound"] = on_bound(space, body.values)
     out["active"] = [k for k, on in (("actuator_section.width", act["width_active"]), ("actuator_section.depth", act["depth_active"]),
-                                     ("mass." + space.mass, out["mass"]["active"])) if on]
+                                     ("mass." + space.mass, out["mass"]["active"]), ("size." + space.size, out["size"]["active"]))
+                     if on]
     return out
 
 
@@ -320,6 +346,18 @@ def on_bound(space: BodySpace, values: dict[str, Any]) -> dict[str, str]:
     return out
 
 
+def _check_size(size: str, ranges: dict[str, tuple[float, float]], base: Robot) -> None:
+    """A held length or volume leaves length_m nothing to search; a fin as long as the held length
+    leaves no body."""
+    if size != "free" and "length_m" in ranges:
+        raise ConfigError(f"search.body.length_m: the size constraint is {size!r} (search.size) and sets the length; "
+                          f"length_m is searched only with search.size = \"free\"")
+    fin = ranges.get("fin.length_m", (0.0, 0.0))[1]
+    if size == "length" and fin >= base.length:
+        raise ConfigError(f"search.body.fin.length_m: upper bound {fin:g} m is not below the held total length "
+                          f"{base.length:g} m (search.size = \"length\"); allowed: < {base.length:g}")
+
+
 def body_space_from_dict(search: Any, base_table: dict, base: Robot, fluid_density: float = 1000.0) -> BodySpace | None:
     """The ``[search]`` table of a training configuration (``body``, ``actuator_section``,
     ``mass``) → its BodySpace, or None without ``body``. Bad input is one line naming the field
@@ -328,7 +366,7 @@ def body_space_from_dict(search: Any, base_table: dict, base: Robot, fluid_densi
         return None
     if not isinstance(search, dict):
         raise ConfigError(f"search: expected a table [search] (body, actuator_section, mass), got {search!r}")
-    check_keys(search, "search", ("body", "actuator_section", "mass"))
+    check_keys(search, "search", ("body", "actuator_section", "mass", "size"))
     if "body" not in search:
         return None
     raw = search["body"]
@@ -340,17 +378,19 @@ def body_space_from_dict(search: Any, base_table: dict, base: Robot, fluid_densi
             raise ConfigError(f"search.body: unknown parameter {name!r}; parameters: {', '.join(_NAMES)}")
     act = check_bool(search.get("actuator_section", True), "search.actuator_section")
     mass = check_choice(search.get("mass", "neutral"), "search.mass", MASS_CONSTRAINTS)
+    size = check_choice(search.get("size", "free"), "search.size", SIZE_CONSTRAINTS)
     ranges = {n: _range(n, v) for n, v in flat.items() if n in CONTINUOUS}
     choices = {n: _choices(n, v) for n, v in flat.items() if n in CATEGORICAL}
     if "mass_scale" in ranges and mass != "free":
         raise ConfigError(f"search.body.mass_scale: the mass constraint is {mass!r} (search.mass); mass_scale is searched "
                           f"only with search.mass = \"free\"")
+    _check_size(size, ranges, base)
     for n, floor in _SECTION.items():
         if act and n in ranges and ranges[n][0] < floor:
             raise ConfigError(f"search.body.{n}: lower bound {ranges[n][0]:g} m is below the actuator section "
                               f"({ACTUATOR_WIDTH_M:g} m wide, {ACTUATOR_DEPTH_M:g} m deep at every joint); allowed: >= {floor:g}, "
                               f"or search.actuator_section = false")
-    space = BodySpace(ranges, choices, copy.deepcopy(base_table), base, act, mass, fluid_density)
+    space = BodySpace(ranges, choices, copy.deepcopy(base_table), base, act, mass, fluid_density, size)
     start = space.body(space.defaults())
     if start.robot is None:
         raise ConfigError(f"search.body: the search's start (the base robot's values) is refused: {start.reason}")

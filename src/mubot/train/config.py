@@ -26,7 +26,8 @@ time settings, the fluid, the optimizer and the reward::
     [verification] starts, state_perturbation, pose_perturbation_rad, seed, tolerance  (how the
                  answer is checked at the end: dt/2, dt/4, perturbed starts; mubot.train.evaluation)
     [search]     body = { "tail.depth_m" = [lo, hi], "head.shape" = ["blunt", "pointed"], ... },
-                 actuator_section = true, mass = "neutral" | "fixed" | "free"  (co-design: the body
+                 actuator_section = true, mass = "neutral" | "fixed" | "free",
+                 size = "free" | "length" | "volume"  (co-design: the body
                  searched beside the CPG, mubot.robot.design; mubot.train.design)
 
 ``config.toml`` in a run directory is the fully resolved form (robot and CPG inline), so a run
@@ -309,7 +310,6 @@ def resolve(data: dict) -> TrainConfig:
     if verification != VerificationSettings():
         table["verification"] = verification.to_dict()
     if body_space is not None:
-        table["search"] = {"body": body_space.to_dict(), "actuator_section": body_space.actuator_section,
-                           "mass": body_space.mass}
+        table["search"] = {"body": body_space.to_dict(), **body_space.constraint_table()}
     return TrainConfig(name, table["description"], seed, episodes, robot, spec, spec.space, mode, rate, sim,
                        fluid, opt_name, opt, reward, table, backend, evaluation, verification, Design(spec.space, body_space))

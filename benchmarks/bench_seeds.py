@@ -154,7 +154,8 @@ def summary(r: dict) -> dict:
     worst = int(np.argmin(rew))
     ch = np.array([dt4_changes(x) for x in runs])
     ver = [x["verification"] or {} for x in runs]
-    return {"n": len(runs), "reward": rew, "speed": spd, "power": pwr, "worst": worst, "worst_seed": runs[worst]["seed"],
+    rest = np.array([(v.get("speeds_m_s") or [np.nan] * 3)[2] for v in ver])
+    return {"rest_dt4": rest, "n": len(runs), "reward": rew, "speed": spd, "power": pwr, "worst": worst, "worst_seed": runs[worst]["seed"],
             "dt4_speed": ch[:, 0], "dt4_reward": ch[:, 1],
             "moved": int(np.sum(np.nanmax(ch, axis=1) > TOLERANCE)),
             "start_sensitive": sum(bool(v.get("start_sensitive")) for v in ver)}
@@ -171,7 +172,9 @@ def _cells(r: dict) -> dict:
     finite = np.isfinite(s["power"])
     pm, pa, pb = _q(s["power"][finite], ".3g") if finite.any() else ("-", "-", "-")
     n = s["n"]
-    return {"row": label(r["preset"]), "n": str(n), "reward": f"{m} [{a}–{b}]",
+    rest = s["rest_dt4"][np.isfinite(s["rest_dt4"])]
+    rm, ra, rb = _q(rest, ".4g") if rest.size else ("-", "-", "-")
+    return {"rest": f"{rm} [{ra}–{rb}], worst {rest.min():.4g}" if rest.size else "-", "row": label(r["preset"]), "n": str(n), "reward": f"{m} [{a}–{b}]",
             "worst": f"{s['reward'][s['worst']]:.4g} (seed {s['worst_seed']})", "speed": f"{sm} [{sa}–{sb}]",
             "worst_speed": f"{s['speed'][s['worst']]:.4g}", "power": f"{pm} [{pa}–{pb}]",
             "dt4": f"{_pct(np.nanmax(s['dt4_speed']))}, {_pct(np.nanmax(s['dt4_reward']))}",
@@ -182,9 +185,11 @@ def _cells(r: dict) -> dict:
 
 COLUMNS = (("row", "row", 48), ("n", "seeds", 5), ("reward", "reward: median [IQR]", 26), ("worst", "worst (seed)", 17),
            ("speed", "speed m/s: median [IQR]", 26), ("worst_speed", "worst's speed", 13),
-           ("power", "power W/actuator: median [IQR]", 30), ("dt4", "dt/4 max (speed, reward)", 24),
+           ("rest", "from rest at dt/4 m/s: median [IQR], worst", 44), ("power", "power W/actuator: median [IQR]", 30), ("dt4", "dt/4 max (speed, reward)", 24),
            ("start", "start-sensitive", 15), ("result", "a result?", 30))
-NOTE = ("final mean: the search distribution's mean re-simulated (what a training returns); dt/4: the largest "
+NOTE = ("final mean: the search distribution's mean re-simulated (what a training returns; with [evaluation] "
+        "starts > 1 the mean over those starts); from rest at dt/4: the final mean from rest (with the run's soft "
+        "start) at a quarter of the step (the verification block); dt/4: the largest "
         "|x(dt) − x(dt/4)| / |x(dt/4)| of the final mean's speed and reward over the seeds (each run's verification "
         "block); a result?: no where a seed's speed or reward moves by more than 1 % there (the row's figures are "
         "then not results); start-sensitive: runs whose 8 perturbed starts swim more than 1 % from the start from rest")

@@ -30,7 +30,7 @@ BEST_KNOWN = {"thesis-trial1": reference_data.reward("thesis-trial1", "thesis"),
               "wave-trial1": reference_data.reward("thesis-trial1", "wave"),
               "thesis-trial2": reference_data.reward("thesis-trial2", "thesis")}
 #: the cache files' version: runs written before the noise was the tool's own are not reused
-CACHE_VERSION = "v3"  # v3: noise_reference from references.json as it is now
+CACHE_VERSION = "v4"  # v3: noise_reference from references.json as it is now; v4: wave-trial1-bo to 45 V
 
 
 def run_curve(preset: str, sets: list[str], seed: int, budget: int, noise: float = 0.0, ref: float = 1.0,

@@ -157,9 +157,9 @@ def test_per_module_layout_trains(tmp_path):
 
 def test_cpg_bounds_override_the_cpgs_box_and_keep_the_rest():
     wave = resolve(load_train_config("wave-trial1"))
-    bo = resolve(load_train_config("wave-trial1-bo"))  # [cpg_bounds] amplitude = [1.0, 30.0], tau1 = [0.0025, 0.2]
+    bo = resolve(load_train_config("wave-trial1-bo"))  # [cpg_bounds] amplitude = [1.0, 45.0], tau1 = [0.0025, 0.2]
     i, k = bo.space.names.index("amplitude"), bo.space.names.index("tau1")
-    assert (wave.space.upper()[i], bo.space.upper()[i], bo.space.lower()[i]) == (15.0, 30.0, 1.0)
+    assert (wave.space.upper()[i], bo.space.upper()[i], bo.space.lower()[i]) == (15.0, 45.0, 1.0)
     assert (wave.space.lower()[k], bo.space.lower()[k], bo.space.upper()[k]) == (0.005, 0.0025, 0.2)
     rest = [j for j in range(bo.space.dim) if j not in (i, k)]
     assert np.array_equal(wave.space.lower()[rest], bo.space.lower()[rest]) and np.array_equal(wave.space.upper()[rest], bo.space.upper()[rest])

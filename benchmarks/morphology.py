@@ -50,9 +50,9 @@ SEEDS = (0, 1, 2)
 #: the gait's budget per body: episodes x rollouts of CMA-ES
 EPISODES, ROLLOUTS = 20, 10
 #: the co-design rows' seeds (each a full codesign-trial1 run)
-CODESIGN_SEEDS = (0, 1, 2)
+CODESIGN_SEEDS = tuple(range(8))
 #: the fixed-body comparison's seeds (the same search with the body held at mubot-5's)
-FIXED_SEEDS = (0,)
+FIXED_SEEDS = tuple(range(8))
 FACTORS = {
     "body mass (mass_scale)": ("mass_scale", [0.5, 1.0, 2.0]),
     "tail shape": ("tail.shape", ["blunt", "rounded", "pointed"]),
@@ -167,6 +167,44 @@ COLUMNS = (("factor", "factor", 22), ("value", "value", 27), ("n", "seeds", 5), 
            ("dt4", "dt/4 max", 8), ("moved", ">1 % at dt/4", 12))
 
 
+def _verdict(r: dict) -> str:
+    v = r["verification"]
+    if _dt4(r) > TOLERANCE:
+        return f"**not a result** ({100 * _dt4(r):.2g} % at dt/4)"
+    return "result" + (f", start-sensitive ({100 * v['start_change']:.2g} %)" if v["start_sensitive"] else "")
+
+
+def seed_markdown(row: dict) -> str:
+    """One co-design row's runs, a line a seed: the speed at 2 ms and at dt/4, the perturbed starts'
+    largest change, the verdict by the project's rule, the cost of transport, the body's values on a
+    bound and the constraints active at it."""
+    out = ["| seed | speed 2 ms m/s | at dt/4 (change) | perturbed starts: largest change | verdict | CoT J/(kg m) "
+           "| on a bound | active constraints |", "|" + " --- |" * 8]
+    for r in row["runs"]:
+        v, c = r["verification"], r.get("constraints") or {}
+        bound = ", ".join(f"{k} {x}" for k, x in (c.get("on_bound") or {}).items()) or "–"
+        out.append(f"| {r['seed']} | {r['speed']:.4f} | {v['speeds_m_s'][2]:.4f} ({100 * _dt4(r):.2g} %) | "
+                   f"{100 * v['start_change']:.2g} % | {_verdict(r)} | {r['cot']:.3g} | {bound} | "
+                   f"{', '.join(c.get('active', [])) or '–'} |")
+    return "\n".join(out)
+
+
+def summary_line(row: dict) -> str:
+    """Median [IQR] and worst of a row's speeds: over every seed at 2 ms, and over its results."""
+    runs = row["runs"]
+    ok = [r for r in runs if _dt4(r) <= TOLERANCE]
+
+    def stats(rs):
+        if not rs:
+            return "none"
+        v = np.array([r["speed"] for r in rs])
+        q = np.percentile(v, [25, 50, 75])
+        w = int(np.argmin(v))
+        return f"{q[1]:.4f} [{q[0]:.4f}–{q[2]:.4f}], worst {v[w]:.4f} (seed {rs[w]['seed']})"
+    return (f"{row['value']}: {len(runs)} seeds, {len(runs) - len(ok)} not a result (> 1 % at dt/4); "
+            f"all {len(runs)} at 2 ms: {stats(runs)}; the {len(ok)} results: {stats(ok)}")
+
+
 def reference_line() -> str:
     e = reference_data.entry("thesis-trial1")
     return (f"best gait known on mubot-5 (benchmarks/references.json, {e['space']} space): {e['speed_m_s']:.4g} m/s, "
@@ -220,7 +258,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--markdown", action="store_true")
     ap.add_argument("--figures", type=Path, help="write one figure per factor into this folder")
+    ap.add_argument("--codesign", action="store_true", help="only the co-design rows: a line a seed")
     args = ap.parse_args(argv)
+    if args.codesign:
+        for row in codesign_rows(args.quick):
+            print(f"\n{summary_line(row)}\n\n{seed_markdown(row)}")
+        print(f"\n({reference_line()})")
+        return 0
     rows = run(args.quick)
     print(markdown(rows) if args.markdown else table(rows))
     if args.figures:

@@ -22,7 +22,7 @@ from mubot.physics import Fluid
 from mubot.physics.model import model_for
 from mubot.robot import PRESETS, load_robot, robot_from_dict
 from mubot.report.run_report import load_run_rollout, make_report
-from mubot.robot.design import ACTUATOR_DEPTH_M, ACTUATOR_WIDTH_M, body_space_from_dict, constraints_at
+from mubot.robot.design import ACTUATOR_DEPTH_M, ACTUATOR_WIDTH_M, SLENDER_FIN_RATIO, body_space_from_dict, constraints_at, on_bound
 from mubot.sim import SimConfig, simulate, sine
 from mubot.train.config import apply_overrides, load_train_config, resolve
 from mubot.train.loop import evaluate, train
@@ -110,6 +110,16 @@ def test_no_sampled_body_changes_a_held_length_or_volume(rng, size):
     assert cfg.table["search"]["size"] == size and "size" not in _cfg().table["search"]
     with pytest.raises(ConfigError, match=rf"^search.body.length_m: the size constraint is '{size}' \(search.size\) and sets"):
         _space({"length_m": [0.1, 0.2]}, size=size)
+
+
+def test_the_fins_upper_bound_at_half_the_body_length_is_reported_as_the_slender_body_limit():
+    base = load_robot("mubot-5")
+    assert SLENDER_FIN_RATIO * base.length == pytest.approx(0.08)  # codesign-trial1's box edge
+    for hi, label in ((0.08, "upper (slender-body limit)"), (0.10, "upper (box)")):
+        sp = _space({"fin.height_m": [0.01, hi], "tail.depth_m": [0.03, 0.06]})
+        assert on_bound(sp, {"fin.height_m": hi, "tail.depth_m": 0.03}) == {
+            "fin.height_m": label, "tail.depth_m": "lower (actuator section)"}
+        assert on_bound(sp, {"fin.height_m": 0.05, "tail.depth_m": 0.045}) == {}
 
 
 def test_a_refused_body_is_a_penalised_rollout_with_its_reason():

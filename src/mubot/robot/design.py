@@ -60,7 +60,7 @@ from .io import robot_from_dict
 from .model import END_SHAPES, Robot
 
 __all__ = ["BodySpace", "Body", "body_space_from_dict", "design_table", "CONTINUOUS", "CATEGORICAL",
-           "ACTUATOR_WIDTH_M", "ACTUATOR_DEPTH_M", "MASS_CONSTRAINTS", "SIZE_CONSTRAINTS", "FIN_THICKNESS_M", "TIP_RATIO", "constraints_at",
+           "ACTUATOR_WIDTH_M", "ACTUATOR_DEPTH_M", "MASS_CONSTRAINTS", "SIZE_CONSTRAINTS", "SLENDER_FIN_RATIO", "FIN_THICKNESS_M", "TIP_RATIO", "constraints_at",
            "on_bound"]
 
 #: the smallest section of a segment end that holds a joint's magnets and coil (module docstring), m
@@ -330,19 +330,27 @@ def constraints_at(space: BodySpace, body: Body, rel: float = 1e-3) -> dict[str,
 
 #: how near a bound (share of the box's width) a value counts as on it
 ON_BOUND = 0.005
+#: the deepest trailing edge the fluid model is used for, a share of the base body's length: a
+#: trailing edge half as deep as the body is long (80 mm on mubot-5's 160 mm) is far outside the
+#: slender bodies Lighthill's elongated-body theory is derived for, whose tip term c_m ρ π H²/4
+#: rewards the depth without limit (docs/codesign.md, "The fin's bound")
+SLENDER_FIN_RATIO = 0.5
 
 
 def on_bound(space: BodySpace, values: dict[str, Any]) -> dict[str, str]:
     """The continuous body values within ON_BOUND of the box's width of a bound: ``lower`` or
     ``upper``, with ``(actuator section)`` where that bound is the actuator's section (a physical
-    constraint, not the box's choice)."""
+    constraint, not the box's choice), ``(slender-body limit)`` where it is fin.height_m's upper
+    bound at SLENDER_FIN_RATIO of the base body's length (the fluid model's), else ``(box)``."""
     out = {}
+    slender = SLENDER_FIN_RATIO * space.base.length
     for n, (lo, hi) in space.ranges.items():
         v, tol = values[n], ON_BOUND * (hi - lo)
         side = "lower" if v <= lo + tol else "upper" if v >= hi - tol else None
         if side:
             physical = side == "lower" and space.actuator_section and n in _SECTION and lo == _SECTION[n]
-            out[n] = side + (" (actuator section)" if physical else " (box)")
+            model = side == "upper" and n == "fin.height_m" and math.isclose(hi, slender, rel_tol=1e-9)
+            out[n] = side + (" (actuator section)" if physical else " (slender-body limit)" if model else " (box)")
     return out
 
 

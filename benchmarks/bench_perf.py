@@ -3,7 +3,9 @@
 Rows (each a fresh process where the row is about a process):
 - ``mubot train thesis-trial1-in-loop`` (trial 1 with the CPG in the loop), warm: process wall time with the compiled code cached;
 - the same, cold: with an empty Numba cache (``NUMBA_CACHE_DIR`` a new directory), as the
-  first run after ``pip install .``;
+  first run of an editable install (or of a wheel built with another Numba or CPU);
+- the same, right after installing the wheel ``pip wheel .`` builds (setup.py compiles the kernels
+  into it: mubot.cpg.precompile), installed with pip into a new folder;
 - one trial-1 batch (15 rollouts of 11 s) on mubot-5 and mubot-9 against the MuJoCo peer of
   ``bench_sim`` (MuJoCo RK4 at the same step, the hydrodynamic forces in NumPy, batched);
 - rollout-steps per second at B = 1,000 (mubot-5, 11 s);
@@ -38,6 +40,18 @@ def _wall(cmd: list[str], env: dict | None = None) -> float:
     return time.perf_counter() - t0
 
 
+def _after_install(tmp: str, cmd: list[str]) -> float:
+    """Process wall time of ``cmd`` right after ``pip install`` of the wheel built from this tree
+    (without build isolation: the kernels compile with this environment's Numba)."""
+    repo, wheels, site = Path(__file__).resolve().parents[1], Path(tmp) / "wheels", Path(tmp) / "site"
+    subprocess.run([PY, "-m", "pip", "wheel", "-q", "--no-deps", "--no-build-isolation", "-w", str(wheels), str(repo)], check=True,
+                   capture_output=True)
+    subprocess.run([PY, "-m", "pip", "install", "-q", "--no-deps", "--target", str(site), *map(str, wheels.glob("mubot-*.whl"))],
+                   check=True, capture_output=True)
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+    return _wall(cmd, dict(env, PYTHONPATH=str(site)))
+
+
 def _peer(robot, batch: int, steps: int) -> float:
     """Seconds the peer needs for ``steps`` steps of 2 ms of the whole batch (batched forces)."""
     peer = MujocoPeer(robot, batch)
@@ -54,8 +68,10 @@ def run(quick: bool = False) -> list[dict]:
         rows.append(dict(what="mubot train thesis-trial1-in-loop, warm (process wall)", value=_wall([*train, "--out", str(run_dir)]),
                          unit="s", target="<= 4 s"))
         env = dict(os.environ, NUMBA_CACHE_DIR=str(Path(tmp) / "empty-cache"))
-        rows.append(dict(what="the same, cold (empty Numba cache, as after pip install)",
-                         value=_wall([*train, "--out", str(Path(tmp) / "cold")], env), unit="s", target="<= 12 s"))
+        rows.append(dict(what="the same, cold (empty Numba cache, as an editable install's first run)",
+                         value=_wall([*train, "--out", str(Path(tmp) / "cold")], env), unit="s", target="-"))
+        rows.append(dict(what="the same, first run after pip install of the built wheel",
+                         value=_after_install(tmp, [*train, "--out", str(Path(tmp) / "installed")]), unit="s", target="<= 12 s"))
         for name, target in (("mubot-5", 40), ("mubot-9", 20)):
             robot = load_robot(name)
             ours = min(_ours(robot, 15, 11.0) for _ in range(3))

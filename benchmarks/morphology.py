@@ -38,7 +38,7 @@ import reference_data  # noqa: E402
 from mubot.report.style import new_figure, save  # noqa: E402
 from mubot.robot import PRESETS as ROBOTS  # noqa: E402
 from mubot.robot import robot_from_dict  # noqa: E402
-from mubot.robot.design import BodySpace, design_table  # noqa: E402
+from mubot.robot.design import BodySpace, design_table, on_bound  # noqa: E402
 from mubot.train.config import load_train_config, resolve, set_values  # noqa: E402
 from mubot.train.loop import train  # noqa: E402
 from mubot.train.rundir import read_json  # noqa: E402
@@ -86,11 +86,14 @@ def _config(sets: list[tuple[str, object]], preset: str = "wave-trial1"):
     return resolve(set_values(load_train_config(preset), sets))
 
 
-def _cached(cfg, tag: str) -> dict:
+def _cached(cfg, tag: str, cached_only: bool = False) -> dict | None:
+    """The row of one training (``cached_only``: None where it has not run)."""
     digest = hashlib.sha256(cfg.to_toml().encode()).hexdigest()[:12]
     path = OUT / f"{tag}-{cfg.seed}-{digest}.json"
     for hit in sorted(OUT.glob(f"*-{cfg.seed}-{digest}.json")):  # one run per configuration, whichever row it came from
         return json.loads(hit.read_text())
+    if cached_only:
+        return None
     run_dir = OUT / "runs" / path.stem  # kept: its robot_learned.toml, cpg_learned.toml and report
     if run_dir.exists():  # a run killed before its row was written starts again
         shutil.rmtree(run_dir)
@@ -125,15 +128,17 @@ def factor_rows(quick: bool = False) -> list[dict]:
     return rows
 
 
-def codesign_rows(quick: bool = False) -> list[dict]:
+def codesign_rows(quick: bool = False, cached_only: bool = False) -> list[dict]:
+    """The co-design rows (``cached_only``: the seeds that have run, none trained here)."""
     seeds = CODESIGN_SEEDS
     extra = [("episodes", 3), ("optimizer.rollouts", 6)] if quick else []
-    co = [_cached(_config([*extra, ("seed", s)], "codesign-trial1"), "codesign-trial1") for s in seeds]
+    co = [_cached(_config([*extra, ("seed", s)], "codesign-trial1"), "codesign-trial1", cached_only) for s in seeds]
     fixed = []
     for s in FIXED_SEEDS:
         data = load_train_config("codesign-trial1")
         data.pop("search")
-        fixed.append(_cached(resolve(set_values(data, [*extra, ("seed", s)])), "codesign-trial1-fixed-body"))
+        fixed.append(_cached(resolve(set_values(data, [*extra, ("seed", s)])), "codesign-trial1-fixed-body", cached_only))
+    co, fixed = [r for r in co if r is not None], [r for r in fixed if r is not None]
     return [{"factor": "co-design", "value": "codesign-trial1", "body": "learned", "runs": co},
             {"factor": "co-design", "value": "same, body held at mubot-5", "body": "mubot-5", "runs": fixed}]
 
@@ -178,14 +183,18 @@ def seed_markdown(row: dict) -> str:
     """One co-design row's runs, a line a seed: the speed at 2 ms and at dt/4, the perturbed starts'
     largest change, the verdict by the project's rule, the cost of transport, the body's values on a
     bound and the constraints active at it."""
-    out = ["| seed | speed 2 ms m/s | at dt/4 (change) | perturbed starts: largest change | verdict | CoT J/(kg m) "
-           "| on a bound | active constraints |", "|" + " --- |" * 8]
+    out = ["| seed | speed 2 ms m/s | at dt/4 (change) | 8 perturbed starts m/s (largest change) | verdict | CoT J/(kg m) "
+           "| body: head, tail, trailing edge | on a bound | active constraints |", "|" + " --- |" * 9]
+    space = _config([], "codesign-trial1").design.body
     for r in row["runs"]:
-        v, c = r["verification"], r.get("constraints") or {}
-        bound = ", ".join(f"{k} {x}" for k, x in (c.get("on_bound") or {}).items()) or "–"
+        v, c, b = r["verification"], r.get("constraints") or {}, r.get("body")
+        sv = v["start_speeds_m_s"]
+        bounds = on_bound(space, b) if b else {}  # by this tree's labels (a run's own: final.json)
+        bound = ", ".join(f"{k} {x}" for k, x in bounds.items()) or "–"
+        shape = (f"{b['head.shape']}, {b['tail.shape']}, {1e3 * b['fin.height_m']:.1f} mm deep" if b else "mubot-5")
         out.append(f"| {r['seed']} | {r['speed']:.4f} | {v['speeds_m_s'][2]:.4f} ({100 * _dt4(r):.2g} %) | "
-                   f"{100 * v['start_change']:.2g} % | {_verdict(r)} | {r['cot']:.3g} | {bound} | "
-                   f"{', '.join(c.get('active', [])) or '–'} |")
+                   f"{min(sv):.4f}–{max(sv):.4f} ({100 * v['start_change']:.2g} %) | {_verdict(r)} | {r['cot']:.3g} | "
+                   f"{shape} | {bound} | {', '.join(c.get('active', [])) or '–'} |")
     return "\n".join(out)
 
 
@@ -201,7 +210,7 @@ def summary_line(row: dict) -> str:
         q = np.percentile(v, [25, 50, 75])
         w = int(np.argmin(v))
         return f"{q[1]:.4f} [{q[0]:.4f}–{q[2]:.4f}], worst {v[w]:.4f} (seed {rs[w]['seed']})"
-    return (f"{row['value']}: {len(runs)} seeds, {len(runs) - len(ok)} not a result (> 1 % at dt/4); "
+    return (f"{row['value']}: {len(runs)} seed{'s' * (len(runs) != 1)}, {len(runs) - len(ok)} not a result (> 1 % at dt/4); "
             f"all {len(runs)} at 2 ms: {stats(runs)}; the {len(ok)} results: {stats(ok)}")
 
 
@@ -259,13 +268,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--markdown", action="store_true")
     ap.add_argument("--figures", type=Path, help="write one figure per factor into this folder")
     ap.add_argument("--codesign", action="store_true", help="only the co-design rows: a line a seed")
+    ap.add_argument("--cached", action="store_true", help="the co-design rows' seeds already run only (no codesign-trial1 training)")
     args = ap.parse_args(argv)
     if args.codesign:
-        for row in codesign_rows(args.quick):
+        for row in codesign_rows(args.quick, args.cached):
             print(f"\n{summary_line(row)}\n\n{seed_markdown(row)}")
         print(f"\n({reference_line()})")
         return 0
-    rows = run(args.quick)
+    rows = factor_rows(args.quick) + codesign_rows(args.quick, True) if args.cached else run(args.quick)
     print(markdown(rows) if args.markdown else table(rows))
     if args.figures:
         for p in figures(rows, args.figures):

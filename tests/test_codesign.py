@@ -120,6 +120,9 @@ def test_the_fins_upper_bound_at_half_the_body_length_is_reported_as_the_slender
         assert on_bound(sp, {"fin.height_m": hi, "tail.depth_m": 0.03}) == {
             "fin.height_m": label, "tail.depth_m": "lower (actuator section)"}
         assert on_bound(sp, {"fin.height_m": 0.05, "tail.depth_m": 0.045}) == {}
+    sp = _space({"fin.length_m": [0.0, 0.04], "taper.exponent": [0.5, 2.0]})
+    assert on_bound(sp, {"fin.length_m": 0.0, "taper.exponent": 0.5}) == {"fin.length_m": "lower (zero)",
+                                                                          "taper.exponent": "lower (box)"}
 
 
 def test_a_refused_body_is_a_penalised_rollout_with_its_reason():

@@ -341,7 +341,8 @@ def on_bound(space: BodySpace, values: dict[str, Any]) -> dict[str, str]:
     """The continuous body values within ON_BOUND of the box's width of a bound: ``lower`` or
     ``upper``, with ``(actuator section)`` where that bound is the actuator's section (a physical
     constraint, not the box's choice), ``(slender-body limit)`` where it is fin.height_m's upper
-    bound at SLENDER_FIN_RATIO of the base body's length (the fluid model's), else ``(box)``."""
+    bound at SLENDER_FIN_RATIO of the base body's length (the fluid model's), ``(zero)`` where it is
+    a lower bound of 0 that nothing can go below (no fin, no spring), else ``(box)``."""
     out = {}
     slender = SLENDER_FIN_RATIO * space.base.length
     for n, (lo, hi) in space.ranges.items():
@@ -350,7 +351,9 @@ def on_bound(space: BodySpace, values: dict[str, Any]) -> dict[str, str]:
         if side:
             physical = side == "lower" and space.actuator_section and n in _SECTION and lo == _SECTION[n]
             model = side == "upper" and n == "fin.height_m" and math.isclose(hi, slender, rel_tol=1e-9)
-            out[n] = side + (" (actuator section)" if physical else " (slender-body limit)" if model else " (box)")
+            zero = side == "lower" and lo == 0.0 and not CONTINUOUS[n][1]  # no fin, no spring: nothing smaller exists
+            out[n] = side + (" (actuator section)" if physical else " (slender-body limit)" if model
+                             else " (zero)" if zero else " (box)")
     return out
 
 

@@ -9,6 +9,8 @@ Rows (each a fresh process where the row is about a process):
 - one trial-1 batch (15 rollouts of 11 s) on mubot-5 and mubot-9 against the MuJoCo peer of
   ``bench_sim`` (MuJoCo RK4 at the same step, the hydrodynamic forces in NumPy, batched);
 - rollout-steps per second at B = 1,000 (mubot-5, 11 s);
+- ``mubot train thesis-trial1`` with a robust evaluation of K = 4 perturbed starts against K = 1
+  (``--set evaluation.starts=K``, the final verification's starts off in both), CPU time ratio;
 - ``mubot animate`` of a thesis-trial1-in-loop run (221 frames), process wall time;
 - the profile behind them: one rollout-step on one thread with the physics alone (a sine below
   the stops), with stop events, with trial 1's in-loop CPG, and what that cost sets as trial 1's
@@ -19,6 +21,7 @@ Rows (each a fresh process where the row is about a process):
 from __future__ import annotations
 
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -40,11 +43,27 @@ def _wall(cmd: list[str], env: dict | None = None) -> float:
     return time.perf_counter() - t0
 
 
+def _cpu(cmd: list[str]) -> float:
+    """CPU seconds (user + sys) of a child process."""
+    a = resource.getrusage(resource.RUSAGE_CHILDREN)
+    subprocess.run(cmd, check=True, capture_output=True)
+    b = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return b.ru_utime - a.ru_utime + b.ru_stime - a.ru_stime
+
+
+def _robust_ratio(tmp: str, quick: bool) -> float:
+    """CPU time of trial 1 at 4 perturbed starts per rollout over that at 1 (the plain rollout)."""
+    cmd = [PY, "-m", "mubot", "train", "thesis-trial1", "--quiet", "--json", "--set", "verification.starts=0",
+           *(["--episodes", "5"] if quick else [])]
+    k1, k4 = (_cpu([*cmd, "--set", f"evaluation.starts={k}", "--out", str(Path(tmp) / f"k{k}")]) for k in (1, 4))
+    return k4 / k1
+
+
 def _after_install(tmp: str, cmd: list[str]) -> float:
     """Process wall time of ``cmd`` right after ``pip install`` of the wheel built from this tree
-    (without build isolation: the kernels compile with this environment's Numba)."""
+    (setup.py compiles the kernels with this environment's Numba, the one that runs ``cmd``)."""
     repo, wheels, site = Path(__file__).resolve().parents[1], Path(tmp) / "wheels", Path(tmp) / "site"
-    subprocess.run([PY, "-m", "pip", "wheel", "-q", "--no-deps", "--no-build-isolation", "-w", str(wheels), str(repo)], check=True,
+    subprocess.run([PY, "-m", "pip", "wheel", "-q", "--no-deps", "-w", str(wheels), str(repo)], check=True,
                    capture_output=True)
     subprocess.run([PY, "-m", "pip", "install", "-q", "--no-deps", "--target", str(site), *map(str, wheels.glob("mubot-*.whl"))],
                    check=True, capture_output=True)
@@ -82,6 +101,8 @@ def run(quick: bool = False) -> list[dict]:
         B = 200 if quick else 1000
         wall = min(_ours(load_robot("mubot-5"), B, 11.0) for _ in range(2))
         rows.append(dict(what=f"mubot-5, B = {B}, rollout-steps per second", value=B * 5500 / wall, unit="/s", target=">= 2e6"))
+        rows.append(dict(what="mubot train thesis-trial1, K = 4 starts against K = 1 (CPU time ratio)", value=_robust_ratio(tmp, quick),
+                         unit="x", target="<= 2x"))
         rows.append(dict(what="mubot animate of a thesis-trial1-in-loop run (221 frames, process wall)",
                          value=_wall([PY, "-m", "mubot", "animate", str(run_dir), "--out", str(Path(tmp) / "a.gif"), "--quiet"]),
                          unit="s", target="<= 3 s"))

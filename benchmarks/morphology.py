@@ -3,7 +3,8 @@ and the segment count (5, 7, 9) change the best learned speed and cost of transp
 re-learned on every body, and the co-designed body (``codesign-trial1``) against the best gait
 known on the fixed mubot-5 body under the same constraints. Run: ``python benchmarks/run.py
 morphology`` (``--quick``: one seed, a few episodes); ``python benchmarks/morphology.py
-[--markdown] [--figures DIR]``.
+[--markdown] [--figures DIR] [--codesign] [--cached]`` (``--codesign``: a line a seed of the co-design
+rows; ``--cached``: the co-design seeds already run, no codesign-trial1 training).
 
 Every body is mubot-5 redesigned by ``mubot.robot.design`` (the law ``[search] body`` uses), one
 value changed at a time: ``mass_scale`` 0.5, 1, 2 (``mass = "free"``: ballast, the planar model

@@ -11,14 +11,18 @@ import shutil
 import signal
 import subprocess
 import sys
+import threading
 import time
 import tomllib
 from pathlib import Path
 
+import optuna
+import pytest
 import tomli_w
 
 import mubot
 from mubot.cli.main import main
+from mubot.cluster.study import _tell
 from mubot.train.identity import SCHEMA
 from mubot.train.rundir import read_metrics
 
@@ -174,6 +178,42 @@ def test_ctrl_c_in_tune_is_one_line_and_the_trial_reruns(tmp_path, capsys):
     res = json.loads(capsys.readouterr().out)
     assert res["trials"] == 4 and res["interrupted"] == 1
 
+
+
+def test_an_interrupt_inside_optunas_journal_lock_is_still_an_interrupt(tmp_path):
+    """Optuna's lock release, interrupted after its unlink, unlinks again and raises
+    FileNotFoundError over the KeyboardInterrupt (the flake of a Ctrl-C in tune): the trial is left
+    to rerun and the search stops as interrupted; an error of its own still fails the trial."""
+    study = optuna.create_study(storage=optuna.storages.JournalStorage(
+        optuna.storages.journal.JournalFileBackend(str(tmp_path / "study.log"))))
+    lock = optuna.storages.journal.JournalFileOpenLock(str(tmp_path / "x.log"))
+
+    def report_interrupted():  # Optuna's own release, with Ctrl-C landing after its unlink
+        lock.acquire()
+        real = os.unlink
+
+        def unlink(path):
+            real(path)
+            os.unlink = real
+            raise KeyboardInterrupt
+        os.unlink = unlink
+        try:
+            lock.release()
+        finally:
+            os.unlink = real
+
+    def missing():
+        raise FileNotFoundError(2, "No such file or directory", str(tmp_path / "gone"))
+
+    stop = threading.Event()
+    trial = study.ask()
+    with pytest.raises(KeyboardInterrupt):
+        _tell(study, trial, report_interrupted, lambda n, o: None, stop)
+    assert stop.is_set() and study.trials[0].state == optuna.trial.TrialState.FAIL
+    trial, stop = study.ask(), threading.Event()
+    with pytest.raises(FileNotFoundError):
+        _tell(study, trial, missing, lambda n, o: None, stop)
+    assert stop.is_set() and study.trials[1].state == optuna.trial.TrialState.FAIL
 
 SWEEP = """
 name = "two"

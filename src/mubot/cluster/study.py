@@ -142,6 +142,29 @@ def _ask(study, tune: Tune) -> tuple[Any, dict]:
     return trial, {d.key: d.suggest(trial) for d in tune.space}
 
 
+def _by_interrupt(exc: BaseException) -> bool:
+    """Whether ``exc`` was raised while a Ctrl-C was being handled: Optuna's journal lock, interrupted
+    inside its release (pruning's ``trial.report`` takes it every episode), unlinks a file it never
+    renamed and raises ``FileNotFoundError`` over the ``KeyboardInterrupt``."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, (KeyboardInterrupt, Interrupted)):
+            return True
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return False
+
+
+def _interrupt(study, trial, stop: threading.Event) -> None:
+    """Leave ``trial`` to be rerun when the study continues, and stop the search."""
+    stop.set()
+    try:
+        study.tell(trial, state=optuna.trial.TrialState.FAIL)
+    except Exception:  # noqa: BLE001 - the journal busy or the interrupt inside it: the trial stays
+        pass           # running, and the next run closes and reruns it all the same
+    raise KeyboardInterrupt from None
+
+
 def _tell(study, trial, run, progress, stop: threading.Event) -> None:
     """Run ``run()`` for ``trial`` and record how it ended; Ctrl-C (or a kill of a sibling) leaves
     it interrupted, to be rerun when the study continues."""
@@ -155,13 +178,10 @@ def _tell(study, trial, run, progress, stop: threading.Event) -> None:
         study.tell(trial, state=optuna.trial.TrialState.FAIL)
         progress(trial.number, f"failed: {exc}")
     except (KeyboardInterrupt, Interrupted):
-        stop.set()
-        try:
-            study.tell(trial, state=optuna.trial.TrialState.FAIL)
-        except Exception:  # noqa: BLE001 - the journal busy or the interrupt inside it: the trial stays
-            pass           # running, and the next run closes and reruns it all the same
-        raise KeyboardInterrupt from None
-    except BaseException:
+        _interrupt(study, trial, stop)
+    except BaseException as exc:
+        if _by_interrupt(exc):
+            _interrupt(study, trial, stop)
         stop.set()
         study.tell(trial, state=optuna.trial.TrialState.FAIL)
         raise

@@ -20,8 +20,7 @@ from pathlib import Path
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 from mubot.report.style import new_figure, save  # noqa: E402
-
-ACTUATORS = 4  # mubot-5's joints: power_over_budget's budget is the total over them
+from mubot.robot import load_robot  # noqa: E402
 
 
 def points(sweep: Path) -> list[dict]:
@@ -34,7 +33,8 @@ def points(sweep: Path) -> list[dict]:
         config = tomllib.loads((run / "config.toml").read_text())
         budget = next(t["target"] for t in config["reward"]["terms"] if t["type"] == "power_over_budget")
         f, v = final["final"], final["verification"]
-        power = f["power_per_actuator_w"] * ACTUATORS
+        # power_over_budget's budget is the total over the learned body's actuators
+        power = f["power_per_actuator_w"] * load_robot(run / "robot_learned.toml").n_joints
         out.append({"run": run.name, "budget_w": budget, "speed_m_s": f["speed_m_s"], "power_w": power,
                     "cot": f["cost_of_transport_j_per_kg_m"], "speed_dt4": v["speeds_m_s"][-1],
                     "dt_change": v["dt_change"], "start_spread": v["start_spread_m_s"],

@@ -3,8 +3,9 @@ and the segment count (5, 7, 9) change the best learned speed and cost of transp
 re-learned on every body, and the co-designed body (``codesign-trial1``) against the best gait
 known on the fixed mubot-5 body under the same constraints. Run: ``python benchmarks/run.py
 morphology`` (``--quick``: one seed, a few episodes); ``python benchmarks/morphology.py
-[--markdown] [--figures DIR] [--codesign] [--cached]`` (``--codesign``: a line a seed of the co-design
-rows; ``--cached``: the co-design seeds already run, no codesign-trial1 training).
+[--markdown] [--figures DIR] [--codesign] [--robust] [--cached]`` (``--codesign``: a line a seed of the
+co-design rows; ``--robust``: codesign-trial1 trained on the robust objective, ``evaluation.starts = 2``,
+beside the plain preset; ``--cached``: the co-design seeds already run, no codesign-trial1 training).
 
 Every body is mubot-5 redesigned by ``mubot.robot.design`` (the law ``[search] body`` uses), one
 value changed at a time: ``mass_scale`` 0.5, 1, 2 (``mass = "free"``: ballast, the planar model
@@ -17,7 +18,10 @@ is re-simulated at a quarter of the step by the run's own verification. Runs are
 
 The co-design rows: ``codesign-trial1`` at its own budget, and the same preset with the body held
 at mubot-5's (no ``[search] body``: the gait alone at the same budget), beside the best gait known
-on mubot-5 (``benchmarks/references.json`` through ``reference_data``)."""
+on mubot-5 (``benchmarks/references.json`` through ``reference_data``). The robust rows
+(``--robust``): ``codesign-trial1 --set evaluation.starts=2`` (each rollout's reward the mean from rest
+and from one perturbed start; twice the simulation), ``ROBUST_SEEDS`` seeds, cached the same way, each
+speed the answer's from rest at 2 ms (m/s), as the plain preset's."""
 
 from __future__ import annotations
 
@@ -46,14 +50,18 @@ from mubot.train.rundir import read_json  # noqa: E402
 
 OUT = Path(__file__).resolve().parent / "out" / "morphology"
 COMMAND = "python benchmarks/run.py morphology"
-#: seeds per body: fewer than the project's 8 for tables (the study's budget; the tables say so)
-SEEDS = (0, 1, 2)
+#: seeds per body: the project's 8 for tables
+SEEDS = tuple(range(8))
 #: the gait's budget per body: episodes x rollouts of CMA-ES
 EPISODES, ROLLOUTS = 20, 10
 #: the co-design rows' seeds (each a full codesign-trial1 run)
 CODESIGN_SEEDS = tuple(range(8))
 #: the fixed-body comparison's seeds (the same search with the body held at mubot-5's)
 FIXED_SEEDS = tuple(range(8))
+#: the robust objective's seeds: codesign-trial1 with each rollout scored over 2 starts
+ROBUST_SEEDS = tuple(range(8))
+#: the robust objective: the mean reward from rest and from one perturbed start (``[evaluation]``)
+ROBUST = [("evaluation.starts", 2)]
 FACTORS = {
     "body mass (mass_scale)": ("mass_scale", [0.5, 1.0, 2.0]),
     "tail shape": ("tail.shape", ["blunt", "rounded", "pointed"]),
@@ -144,6 +152,46 @@ def codesign_rows(quick: bool = False, cached_only: bool = False) -> list[dict]:
             {"factor": "co-design", "value": "same, body held at mubot-5", "body": "mubot-5", "runs": fixed}]
 
 
+def from_rest(row: dict) -> dict:
+    """A run's row with ``speed`` its answer's from rest at 2 ms (the verification's first speed);
+    with ``[evaluation] starts`` > 1 final.json's speed is the mean over the starts (kept as
+    ``speed_over_starts``). For one start the two are the same number."""
+    return {**row, "speed": row["verification"]["speeds_m_s"][0], "speed_over_starts": row["speed"]}
+
+
+def robust_rows(quick: bool = False, cached_only: bool = False) -> list[dict]:
+    """The plain codesign-trial1 seeds (cached only) beside the same preset trained on the robust
+    objective (``evaluation.starts = 2``: each rollout's reward the mean from rest and from one
+    perturbed start, 2 x the simulation), ``ROBUST_SEEDS`` seeds; every speed from rest
+    (:func:`from_rest`), the answer ``robot_learned.toml`` reproduces."""
+    extra = [("episodes", 3), ("optimizer.rollouts", 6)] if quick else []
+    plain = codesign_rows(quick, True)[0]
+    runs = [_cached(_config([*ROBUST, *extra, ("seed", s)], "codesign-trial1"), "codesign-trial1-starts2", cached_only)
+            for s in ROBUST_SEEDS]
+    robust = {"factor": "co-design", "value": "codesign-trial1, evaluation.starts=2", "body": "learned",
+              "runs": [from_rest(r) for r in runs if r is not None]}
+    return [{**plain, "runs": [from_rest(r) for r in plain["runs"]]}, robust]
+
+
+def robust_markdown(rows: list[dict]) -> str:
+    """One line per objective: the speed from rest over its seeds (median [IQR], worst), the largest
+    change at dt/4, the seeds moving > 1 % there, and the seeds start-sensitive (> 1 % over the 8
+    perturbed starts of the verification) with the median of their largest change."""
+    out = ["| objective | seeds | from rest m/s: median [IQR] | worst (seed) | dt/4 max | > 1 % at dt/4 "
+           "| start-sensitive | 8 perturbed starts' largest change: median [max] |", "|" + " --- |" * 8]
+    for row in rows:
+        rs = row["runs"]
+        if not rs:
+            out.append(f"| {row['value']} | 0 | – | – | – | – | – | – |")
+            continue
+        c = cells(row)
+        ch = np.array([r["verification"]["start_change"] for r in rs])
+        sens = sum(r["verification"]["start_sensitive"] for r in rs)
+        out.append(f"| {row['value']} | {c['n']} | {c['speed']} | {c['worst']} | {c['dt4']} | {c['moved']} | "
+                   f"{sens} of {len(rs)} | {100 * np.median(ch):.2g} % [{100 * ch.max():.2g} %] |")
+    return "\n".join(out)
+
+
 def run(quick: bool = False) -> list[dict]:
     co = codesign_rows(quick)  # first: the study's headline, cached before the factors' runs
     return factor_rows(quick) + co
@@ -165,12 +213,13 @@ def cells(row: dict) -> dict:
     return {"factor": row["factor"], "value": str(row["value"]), "n": str(len(runs)),
             "speed": f"{q[1]:.4g} [{q[0]:.4g}–{q[2]:.4g}]", "worst": f"{spd[worst]:.4g} (seed {runs[worst]['seed']})",
             "cot": f"{c[1]:.3g} [{c[0]:.3g}–{c[2]:.3g}]", "mass": f"{1e3 * np.median([r['mass_kg'] for r in runs]):.1f}",
-            "dt4": f"{100 * max(_dt4(r) for r in runs):.2g} %", "moved": f"{moved} of {len(runs)}"}
+            "dt4": f"{100 * max(_dt4(r) for r in runs):.2g} %", "moved": f"{moved} of {len(runs)}",
+            "sensitive": f"{sum(r['verification']['start_sensitive'] for r in runs)} of {len(runs)}"}
 
 
 COLUMNS = (("factor", "factor", 22), ("value", "value", 27), ("n", "seeds", 5), ("speed", "speed m/s: median [IQR]", 26),
            ("worst", "worst (seed)", 16), ("cot", "CoT J/(kg m): median [IQR]", 26), ("mass", "mass g", 6),
-           ("dt4", "dt/4 max", 8), ("moved", ">1 % at dt/4", 12))
+           ("dt4", "dt/4 max", 8), ("moved", ">1 % at dt/4", 12), ("sensitive", "start-sensitive", 15))
 
 
 def _verdict(r: dict) -> str:
@@ -223,11 +272,12 @@ def reference_line() -> str:
 
 def note(rows: list[dict]) -> str:
     n = len(rows[0]["runs"]) if rows else 0
-    return (f"{n} seeds per body (fewer than the project's 8 for tables: the study's budget), the gait re-learned on each "
+    return (f"{n} seeds per body, the gait re-learned on each "
             f"body by CMA-ES in {EPISODES} x {ROLLOUTS} rollouts; co-design rows: {len(CODESIGN_SEEDS)} seeds of "
             f"codesign-trial1 and {len(FIXED_SEEDS)} of the same search with the body held at mubot-5's, each at "
             f"codesign-trial1's budget (90 x 16). Speed: the final mean's over 8-11 s; dt/4: its largest relative change at a "
-            f"quarter of the step; a row with runs moving > 1 % there is not a result. {reference_line()}.")
+            f"quarter of the step; a row with runs moving > 1 % there is not a result; start-sensitive: runs whose 8 "
+            f"perturbed starts swim > 1 % from the start from rest. {reference_line()}.")
 
 
 def table(rows: list[dict]) -> str:
@@ -270,7 +320,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--figures", type=Path, help="write one figure per factor into this folder")
     ap.add_argument("--codesign", action="store_true", help="only the co-design rows: a line a seed")
     ap.add_argument("--cached", action="store_true", help="the co-design rows' seeds already run only (no codesign-trial1 training)")
+    ap.add_argument("--robust", action="store_true",
+                    help="only codesign-trial1 with evaluation.starts=2 beside the plain preset: a table, then a line a seed")
     args = ap.parse_args(argv)
+    if args.robust:
+        rows = robust_rows(args.quick, args.cached)
+        print(robust_markdown(rows))
+        for row in rows:
+            print(f"\n{summary_line(row)}\n\n{seed_markdown(row)}")
+        print(f"\n({reference_line()})")
+        return 0
     if args.codesign:
         for row in codesign_rows(args.quick, args.cached):
             print(f"\n{summary_line(row)}\n\n{seed_markdown(row)}")

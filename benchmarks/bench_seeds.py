@@ -98,7 +98,8 @@ def run_one(spec: str, seed: int) -> dict:
            "lateral_speed": summary.get("final_lateral_speed_m_s"), "parameters": fin.get("parameters"),
            "sigma": fin.get("sigma"), "gait": fin.get("gait"),
            "final": {k: v for k, v in fin.items() if k not in ("parameters", "sigma", "gait")}, "best_reward": best.get("reward"),
-           "fastest_m_s": best.get("fastest_m_s"), "cpg_learned": learned, "verification": final.get("verification")}
+           "fastest_m_s": best.get("fastest_m_s"), "cpg_learned": learned, "verification": final.get("verification"),
+           "answer": final.get("answer")}
     OUT.mkdir(parents=True, exist_ok=True)
     tmp_path = path.with_suffix(".tmp")
     tmp_path.write_text(json.dumps(row))
@@ -158,7 +159,8 @@ def summary(r: dict) -> dict:
     return {"rest_dt4": rest, "n": len(runs), "reward": rew, "speed": spd, "power": pwr, "worst": worst, "worst_seed": runs[worst]["seed"],
             "dt4_speed": ch[:, 0], "dt4_reward": ch[:, 1],
             "moved": int(np.sum(np.nanmax(ch, axis=1) > TOLERANCE)),
-            "start_sensitive": sum(bool(v.get("start_sensitive")) for v in ver)}
+            "start_sensitive": sum(bool(v.get("start_sensitive")) for v in ver),
+            "fell_back": [x["seed"] for x in runs if (x.get("answer") or {}).get("episode") is not None]}
 
 
 def _pct(x: float) -> str:
@@ -179,6 +181,7 @@ def _cells(r: dict) -> dict:
             "worst_speed": f"{s['speed'][s['worst']]:.4g}", "power": f"{pm} [{pa}–{pb}]",
             "dt4": f"{_pct(np.nanmax(s['dt4_speed']))}, {_pct(np.nanmax(s['dt4_reward']))}",
             "moved": f"{s['moved']} of {n}", "start": f"{s['start_sensitive']} of {n}",
+            "answer": (f"{len(s['fell_back'])} of {n} (seed {', '.join(map(str, s['fell_back']))})" if s["fell_back"] else f"0 of {n}"),
             "result": "; ".join([*([f"**no**: {s['moved']} of {n} seeds move > 1 % at dt/4"] if s["moved"] else []),
                                 *([f"**no**: {n} seeds, fewer than {len(SEEDS)}"] if n < len(SEEDS) else [])]) or "yes"}
 
@@ -186,10 +189,10 @@ def _cells(r: dict) -> dict:
 COLUMNS = (("row", "row", 48), ("n", "seeds", 5), ("reward", "reward: median [IQR]", 26), ("worst", "worst (seed)", 17),
            ("speed", "speed m/s: median [IQR]", 26), ("worst_speed", "worst's speed", 13),
            ("rest", "from rest at dt/4 m/s: median [IQR], worst", 44), ("power", "power W/actuator: median [IQR]", 30), ("dt4", "dt/4 max (speed, reward)", 24),
-           ("start", "start-sensitive", 15), ("result", "a result?", 30))
+           ("start", "start-sensitive", 15), ("answer", "answer fell back", 16), ("result", "a result?", 30))
 NOTE = ("final mean: the search distribution's mean re-simulated (what a training returns; with [evaluation] "
         "starts > 1 the mean over those starts); from rest at dt/4: the final mean from rest (with the run's soft "
-        "start) at a quarter of the step (the verification block); dt/4: the largest "
+        "start) at a quarter of the step (the verification block); answer fell back: runs whose final mean moved by more than 1 % at dt/4, so that their answer is the newest episode mean that does not ([verification] fallback, final.json's answer block); dt/4: the largest "
         "|x(dt) − x(dt/4)| / |x(dt/4)| of the final mean's speed and reward over the seeds (each run's verification "
         "block); a result?: no where a seed's speed or reward moves by more than 1 % there (the row's figures are "
         "then not results); start-sensitive: runs whose 8 perturbed starts swim more than 1 % from the start from rest")

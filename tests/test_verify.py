@@ -170,6 +170,7 @@ def test_soft_start_scales_the_command_smoothly():
     (["train", "wave-trial1", "--set", "evaluation.starts=0"], "evaluation.starts"),
     (["train", "wave-trial1", "--set", "evaluation.ramp=1"], "evaluation"),
     (["train", "wave-trial1", "--set", "verification.tolerance=0"], "verification.tolerance"),
+    (["train", "wave-trial1", "--set", "verification.fallback=-1"], "verification.fallback"),
     (["simulate", "--sine", "1,1,1", "--ramp", "0.5"], "--ramp"),
 ])
 def test_bad_input_is_one_line(argv, message, capsys, tmp_path, monkeypatch):

@@ -110,6 +110,9 @@ def run(args: argparse.Namespace) -> int:
     except Interrupted as exc:
         sys.stderr.write(f"\nmubot train: {exc}\n")
         return 130
+    if summary.get("answer", "final mean") != "final mean":  # said whatever the output, as the flags below
+        sys.stderr.write(f"mubot train: note: the answer is the {summary['answer']}: the final mean moved more than "
+                         f"verification.tolerance at dt/4 (final.json's answer block)\n")
     if summary.get("verification"):  # a flag of the end-of-run verification, said whatever the output
         sys.stderr.write(f"mubot train: warning: the learned gait is {summary['verification']}\n")
     if args.json:

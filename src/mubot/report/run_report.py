@@ -109,6 +109,11 @@ def _summary(run: RunFiles, rr: RunRollout, stats) -> dict:
             "learned power per actuator (W)": final["final"]["power_per_actuator_w"],
             "learned lateral speed (m/s)": final["final"]["lateral_speed_m_s"],
         })
+        answer = final.get("answer") or {}
+        if answer.get("episode") is not None:  # the final mean did not hold at dt/4 (mubot.train.answer)
+            fm = answer.get("final_mean", {}).get("speeds_m_s", [None, None])
+            summary["answer"] = (f"the {answer['source']}: the final mean swam {fm[0]:.4g} m/s at dt and {fm[1]:.4g} "
+                                 f"at dt/4" if None not in fm else answer["source"])
         summary.update(_verification_rows(final.get("verification")))
         if "body" in final["final"]:  # a co-designed run: its learned body and the constraints active there
             summary["learned body"] = final["final"]["body"]

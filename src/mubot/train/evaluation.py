@@ -21,6 +21,9 @@ verify``)::
     pose_perturbation_rad = 0.05
     seed = 1                      # other starts than the objective's: not those it was trained on
     tolerance = 0.01              # the project's rule: a number moving > 1 % is not a result
+    fallback = 10                 # when the final mean moves > tolerance at dt/4: the newest of
+                                  # the last `fallback` episodes' means that does not is the answer
+                                  # (0: the final mean stands, flagged; mubot.train.answer)
 
 A perturbed start moves every neuron state of the CPG (x, x', interneurons included) by a normal
 deviate of standard deviation ``state_perturbation`` (the states are dimensionless, as in thesis
@@ -52,6 +55,8 @@ __all__ = ["AGGREGATES", "Perturbation", "EvaluationSettings", "VerificationSett
 AGGREGATES = ("mean", "min")
 #: the largest number of starts a table may ask for
 MAX_STARTS = 1000
+#: the most episodes' means an answer may fall back on
+MAX_FALLBACK = 1000
 
 
 @dataclass(frozen=True)
@@ -106,9 +111,11 @@ class VerificationSettings:
     starts: int = 8
     perturbation: Perturbation = Perturbation(seed=1)
     tolerance: float = 0.01
+    fallback: int = 10
 
     def to_dict(self) -> dict[str, Any]:
-        return {"starts": self.starts, **self.perturbation.to_dict(), "tolerance": self.tolerance}
+        return {"starts": self.starts, **self.perturbation.to_dict(), "tolerance": self.tolerance,
+                "fallback": self.fallback}
 
 
 def _table(table: Any, where: str, keys: tuple[str, ...]) -> dict:
@@ -134,11 +141,13 @@ def evaluation_from_dict(table: Any) -> EvaluationSettings:
 
 def verification_from_dict(table: Any) -> VerificationSettings:
     """The ``[verification]`` table (None: the defaults)."""
-    t = _table(table, "verification", ("starts", "state_perturbation", "pose_perturbation_rad", "seed", "tolerance"))
+    t = _table(table, "verification", ("starts", "state_perturbation", "pose_perturbation_rad", "seed", "tolerance",
+                                       "fallback"))
     return VerificationSettings(check_int(t.get("starts", 8), "verification.starts", minimum=0, maximum=MAX_STARTS),
                                 _perturbation(t, "verification", 1),
                                 check_number(t.get("tolerance", 0.01), "verification.tolerance", minimum=0.0, strict_min=True,
-                                             maximum=1.0))
+                                             maximum=1.0),
+                                check_int(t.get("fallback", 10), "verification.fallback", minimum=0, maximum=MAX_FALLBACK))
 
 
 def measured(rewards: np.ndarray, ev: EvaluationSettings, seed: int, episode: int) -> np.ndarray:

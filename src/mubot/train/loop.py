@@ -32,11 +32,12 @@ from ..robot.design import constraints_at
 from ..sim import SimConfig
 from ..sim.config import whole_multiple
 from ..sim.io import write_joint_angles_csv, write_voltages_csv
+from .answer import choose_answer
 from .config import TrainConfig
 from .evaluation import aggregate, measured, perturbed_starts
 from .identity import check_identity, identity_fields
 from .verify import Problem, flag_line, verify
-from .rundir import MetricsLog, RunLock, read_json, write_atomic, write_json
+from .rundir import MetricsLog, RunLock, read_json, read_metrics, write_atomic, write_json
 from .runfiles import checked_checkpoint, checked_state
 
 __all__ = ["Evaluation", "Evaluator", "evaluate", "train", "Interrupted"]
@@ -385,9 +386,29 @@ def _gait_config(sim: SimConfig) -> SimConfig:
     return SimConfig(duration=sim.duration, dt=sim.dt, record_rate=rate, threads=sim.threads)
 
 
+def _answer(cfg: TrainConfig, run_dir: Path, final_mean: np.ndarray) -> tuple[np.ndarray, dict]:
+    """The run's answer and final.json's ``answer`` block (mubot.train.answer): the final mean,
+    or the newest episode mean that holds at dt/4 when it does not."""
+    plain = replace(cfg, evaluation=replace(cfg.evaluation, starts=1))  # from rest, as verification
+
+    def speeds(X: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        ev = evaluate(plain, X, sim=SimConfig(duration=cfg.sim.duration, dt=dt, record_rate=cfg.sim.record_rate,
+                                              threads=cfg.sim.threads))
+        bad = np.asarray(ev.metrics["diverged"], bool) | np.array([w is not None for w in (ev.refused or [None] * len(X))])
+        return ev.metrics["mean_forward_speed_m_s"], bad
+
+    n = cfg.verification.fallback
+    means = episodes = np.zeros((0, len(final_mean)))
+    if n:
+        m = read_metrics(run_dir)
+        means = np.column_stack([m[f"mu_{name}"] for name in cfg.design.names])
+        episodes = m["episode"].astype(int)
+    return choose_answer(final_mean, means, episodes, speeds, cfg.sim.dt, cfg.verification.tolerance, n)
+
+
 def _finish(run: _Run, session: dict, t_start: float) -> dict:
     cfg, run_dir, opt, best, initial, meta = run.cfg, run.run_dir, run.opt, run.best, run.initial, run.meta
-    learned = opt.mean(run.state)
+    learned, answer = _answer(cfg, run_dir, opt.mean(run.state))
     ev = evaluate(cfg, learned[None], record="full", sim=_gait_config(cfg.sim))
     window = cfg.reward.window(cfg.sim.duration) or (cfg.sim.duration / 2, cfg.sim.duration)
     final = {"parameters": cfg.design.as_dict(learned), "sigma": dict(zip(cfg.design.names, opt.std(run.state).tolist())),
@@ -411,7 +432,7 @@ def _finish(run: _Run, session: dict, t_start: float) -> dict:
     write_json(run_dir / "best.json", {**best_out, "parameters": cfg.design.as_dict(bx), "evaluation": _summary_of(evb), **_body_of(cfg, bx[0]),
                                        "note": "the rollout of highest reward; fastest_m_s is the fastest rollout seen"})
     write_cpg_toml(run_dir / "cpg_learned.toml", cfg.cpg, name=f"{cfg.name}-learned",
-                   description=f"CPG learned by {cfg.name} ({cfg.episodes} episodes)", parameters=_learned_parameters(cfg, learned))
+                   description=f"CPG learned by {cfg.name} ({cfg.episodes} episodes; {answer['source']})", parameters=_learned_parameters(cfg, learned))
     # the answer checked: at dt/2 and dt/4, and from perturbed starts
     verification = verify(replace(Problem.of(cfg), robot=learned_robot), cfg.design.cpg_part(learned), cfg.verification)
     session["wall_time_s"] = time.perf_counter() - t_start
@@ -423,11 +444,11 @@ def _finish(run: _Run, session: dict, t_start: float) -> dict:
     write_json(run_dir / "final.json", {"episodes": cfg.episodes, "initial": initial, "final": final,
                                         "window_s": cfg.reward.window(cfg.sim.duration), "improvement": _ratio(final["speed_m_s"], initial["speed_m_s"]),
                                         "best_of_final_episode": {**last, "parameters": cfg.design.as_dict(np.asarray(last["parameters"]))},
-                                        "verification": verification})
-    return _run_summary(run, final, verification)
+                                        "answer": answer, "verification": verification})
+    return _run_summary(run, final, verification, answer)
 
 
-def _run_summary(run: _Run, final: dict, verification: dict) -> dict:
+def _run_summary(run: _Run, final: dict, verification: dict, answer: dict) -> dict:
     """What ``mubot train`` prints: the run's figures and its verification's flags."""
     cfg, initial, best, meta = run.cfg, run.initial, run.best, run.meta
     return {
@@ -449,6 +470,7 @@ def _run_summary(run: _Run, final: dict, verification: dict) -> dict:
         "dt_sensitive": verification["dt_sensitive"],
         "start_sensitive": verification["start_sensitive"],
         "verification": flag_line(verification),
+        "answer": answer["source"],
         "run_dir": str(run.run_dir),
     }
 

@@ -15,6 +15,7 @@ from mubot.cpg import analyze, compile_networks, cpg_rollout, integrate, load_cp
 from mubot.cpg.analysis import fundamental_phases
 from mubot.errors import ConfigError
 from mubot.sim import SimConfig
+from mubot.train.config import load_train_config, resolve
 
 
 def _wave(**changes):
@@ -169,3 +170,23 @@ def test_wave_space_and_bad_descriptions():
                             ({"parameters": {**base["parameters"], "amplitude": -1.0}}, "cpg.amplitude: must be >= 0")]:
         with pytest.raises(ConfigError, match=message):
             cpg_from_dict({**base, **change})
+
+
+def test_wave_trial2_starts_from_trial_1s_answer_inside_its_box(capsys):
+    """wave-trial2's start (cpg preset wave-trial1-answer) is a trial-1 gait that holds: inside the
+    wave preset's box, the training's own initial mean, and 0.3655 m/s over the final 3 s of 11 s
+    from rest with the 0.5 s soft start at 2 ms and at 0.5 ms to 1e-4 (its header's figure)."""
+    cfg = resolve(load_train_config("wave-trial2"))
+    answer, wave = load_cpg("wave-trial1-answer"), load_cpg("wave")
+    x = answer.space.defaults()
+    np.testing.assert_array_equal(cfg.space.defaults(), x)
+    np.testing.assert_array_equal(answer.space.lower(), wave.space.lower())
+    np.testing.assert_array_equal(answer.space.upper(), wave.space.upper())
+    assert np.all(x >= wave.space.lower()) and np.all(x <= wave.space.upper())
+    speeds = []
+    for dt in (2e-3, 5e-4):
+        capsys.readouterr()
+        assert main(["simulate", "--cpg", "wave-trial1-answer", "--ramp", "0.5", "--dt", str(dt), "--json", "--quiet"]) == 0
+        out = json.loads(capsys.readouterr().out)
+        speeds.append(out["mean_forward_speed_m_s"])
+    assert speeds[0] == pytest.approx(speeds[1], rel=1e-4) and speeds[1] == pytest.approx(0.3655, abs=1e-4)

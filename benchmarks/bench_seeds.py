@@ -51,8 +51,24 @@ TOLERANCE = 0.01
 
 
 def parse_spec(spec: str) -> tuple[str, list[str]]:
-    """``"preset,key=value,..."`` → (preset, ["key=value", ...])."""
-    preset, *sets = [s.strip() for s in spec.split(",") if s.strip()]
+    """``"preset,key=value,..."`` → (preset, ["key=value", ...]); a comma inside brackets, braces
+    or quotes belongs to its value (``wave-trial1,cpg_bounds.tau1=[0.001,0.2]``)."""
+    parts, depth, quote, cur = [], 0, None, ""
+    for ch in spec:
+        if quote:
+            quote = None if ch == quote else quote
+        elif ch in "\"'":
+            quote = ch
+        elif ch in "[{":
+            depth += 1
+        elif ch in "]}":
+            depth -= 1
+        elif ch == "," and depth == 0:
+            parts.append(cur)
+            cur = ""
+            continue
+        cur += ch
+    preset, *sets = [s.strip() for s in [*parts, cur] if s.strip()]
     return preset, sets
 
 

@@ -292,6 +292,18 @@ def markdown(rows: list[dict]) -> str:
     return "\n".join(out)
 
 
+def flag_lines(rows: list[dict]) -> str:
+    """Under the table, a line for each row with a run that is not a result: the seeds moving > 1 %
+    at dt/4 (by how much), and the median [IQR] and worst of the row's results (:func:`summary_line`)."""
+    out = []
+    for row in rows:
+        moved = [r for r in row["runs"] if _dt4(r) > TOLERANCE]
+        if moved:
+            seeds = ", ".join(f"seed {r['seed']} ({100 * _dt4(r):.2g} %)" for r in moved)
+            out.append(f"- {row['factor']} {row['value']}: > 1 % at dt/4: {seeds}; " + summary_line(row).split("; ", 2)[2])
+    return "\n".join(out)
+
+
 def figures(rows: list[dict], out_dir: Path) -> list[Path]:
     """One figure per factor: each seed's learned speed and cost of transport against the value."""
     paths = []
@@ -336,7 +348,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"\n({reference_line()})")
         return 0
     rows = factor_rows(args.quick) + codesign_rows(args.quick, True) if args.cached else run(args.quick)
-    print(markdown(rows) if args.markdown else table(rows))
+    print(f"{markdown(rows)}\n\n{flag_lines(rows)}" if args.markdown else table(rows))
     if args.figures:
         for p in figures(rows, args.figures):
             print(p)

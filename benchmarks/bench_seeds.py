@@ -208,7 +208,7 @@ COLUMNS = (("row", "row", 48), ("n", "seeds", 5), ("reward", "reward: median [IQ
            ("start", "start-sensitive", 15), ("answer", "answer fell back", 16), ("result", "a result?", 30))
 NOTE = ("final mean: the search distribution's mean re-simulated (what a training returns; with [evaluation] "
         "starts > 1 the mean over those starts); from rest at dt/4: the final mean from rest (with the run's soft "
-        "start) at a quarter of the step (the verification block); answer fell back: runs whose final mean moved by more than 1 % at dt/4, so that their answer is the newest episode mean that does not ([verification] fallback, final.json's answer block); dt/4: the largest "
+        "start) at a quarter of the step (the verification block); answer fell back: runs whose final mean moved by more than 1 % at dt/4, so that their answer is the best of the last 10 episode means that do not ([verification] fallback, final.json's answer block); dt/4: the largest "
         "|x(dt) − x(dt/4)| / |x(dt/4)| of the final mean's speed and reward over the seeds (each run's verification "
         "block); a result?: no where a seed's speed or reward moves by more than 1 % there (the row's figures are "
         "then not results); start-sensitive: runs whose 8 perturbed starts swim more than 1 % from the start from rest")

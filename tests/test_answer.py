@@ -40,7 +40,7 @@ def _rollouts(cpg: Path, X: np.ndarray | None, duration: float, dt: float, pose:
 
 
 def _speeds(cpg: Path, X: np.ndarray, dt: float) -> np.ndarray:
-    return _rollouts(cpg, X, 11.0, dt).metrics((8.0, 11.0))["mean_forward_speed_m_s"]
+    return _rollouts(cpg, X, 11.0, dt).metrics((8.0, 11.0))["mean_forward_speed_m_s"]  # trial 1's reward: 10 x this
 
 
 def test_the_seed7_final_mean_is_chaotic_and_the_seed41_gait_is_not():
@@ -57,8 +57,8 @@ def test_the_seed7_final_mean_is_chaotic_and_the_seed41_gait_is_not():
 
 def test_a_chaotic_final_mean_falls_back_to_the_newest_episode_mean_that_holds(tmp_path):
     """A short thesis-trial1-pgpe run whose final mean is replaced by seed 7's: the answer is the
-    newest episode mean that moves by less than 1 % at dt/4, each speed as a direct re-simulation
-    gives it, and the verification of that answer is clean."""
+    fastest of the episode means that move by less than 1 % at dt/4, each speed as a direct
+    re-simulation gives it, and the verification of that answer is clean."""
     d = tmp_path / "run"
     assert main(["train", "thesis-trial1-pgpe", "--episodes", "3", "--out", str(d), "--quiet", "--json"]) == 0
     cfg = load_run_config(d)
@@ -69,18 +69,22 @@ def test_a_chaotic_final_mean_falls_back_to_the_newest_episode_mean_that_holds(t
     assert block["final_mean"]["dt_change"] > 0.05
     m = read_metrics(d)
     means = np.column_stack([m[f"mu_{n}"] for n in cfg.design.names])
-    change, fails = moved(_speeds(SEED7, means, 2e-3), _speeds(SEED7, means, 5e-4), [False] * 3, [False] * 3, 0.01)
-    newest = max(i for i in range(3) if not fails[i])  # the check, done here directly
-    assert block["source"] == f"mean of episode {newest + 1}" and block["episode"] == newest + 1 and block["tried"] == 3
-    np.testing.assert_array_equal(x, means[newest])
+    v = _speeds(SEED7, means, 2e-3)
+    change, fails = moved(v, _speeds(SEED7, means, 5e-4), [False] * 3, [False] * 3, 0.01)
+    held = [i for i in range(3) if not fails[i]]  # the check, done here directly
+    best = max(held, key=lambda i: (v[i], i))
+    assert block["source"] == f"mean of episode {best + 1}" and block["episode"] == best + 1
+    assert block["tried"] == 3 and block["held"] == len(held)
+    np.testing.assert_array_equal(x, means[best])
     assert verify(Problem.of(cfg), x, VerificationSettings(starts=0))["dt_sensitive"] is False
     # the run itself ended on a mean that holds (three episodes from the Table 4-1 start): kept
     assert json.loads((d / "final.json").read_text())["answer"] == {"source": "final mean", "episode": None, "tried": 0}
-    assert _answer(cfg, d, means[newest])[1] == {"source": "final mean", "episode": None, "tried": 0}
+    assert _answer(cfg, d, means[best])[1] == {"source": "final mean", "episode": None, "tried": 0}
 
 
 class _Sim:
-    """A stand-in simulator: speed ``v[row]`` at dt and ``v[row] + step[row]`` at dt/4; counts calls."""
+    """A stand-in simulator: speed ``v[row]`` at dt and ``v[row] + step[row]`` at dt/4, reward
+    10 × speed; counts calls."""
 
     def __init__(self, table: dict[float, tuple[float, float, bool]]):
         self.table, self.calls = table, []
@@ -89,22 +93,26 @@ class _Sim:
         self.calls.append((X.shape[0], dt))
         rows = [self.table[float(x[0])] for x in X]
         v = np.array([r[0] + (r[1] if dt < 1e-3 else 0.0) for r in rows])
-        return v, np.array([r[2] for r in rows])
+        return v, 10.0 * v, np.array([r[2] for r in rows])
 
 
-def test_choose_answer_walks_back_from_the_newest_mean():
-    # parameter 0 names the row: final mean 9; episodes 1-4 with means 1-4
-    sim = _Sim({9.0: (0.30, 0.03, False), 1.0: (0.2, 0.0, False), 2.0: (0.2, 0.0, False), 3.0: (0.2, 0.0, True),
-                4.0: (0.25, 0.01, False)})
-    means, eps = np.array([[1.0], [2.0], [3.0], [4.0]]), np.array([1, 2, 3, 4])
-    x, block = choose_answer(np.array([9.0]), means, eps, sim, 2e-3, 0.01, 3)
-    # episode 4 moves 4 %, episode 3 diverges (as good as refused): episode 2 is the newest that holds
-    assert x.tolist() == [2.0] and block["source"] == "mean of episode 2" and block["tried"] == 3
+def test_choose_answer_takes_the_best_mean_that_holds():
+    # parameter 0 names the row: final mean 9; episodes 1-5 with means 1-5
+    sim = _Sim({9.0: (0.30, 0.03, False), 1.0: (0.29, 0.0, False), 2.0: (0.2, 0.0, False), 3.0: (0.28, 0.0, True),
+                4.0: (0.25, 0.01, False), 5.0: (0.2, 0.0, False)})
+    means, eps = np.array([[1.0], [2.0], [3.0], [4.0], [5.0]]), np.array([1, 2, 3, 4, 5])
+    x, block = choose_answer(np.array([9.0]), means, eps, sim, 2e-3, 0.01, 4)
+    # of the last 4: episode 4 moves 4 %, episode 3 diverges (as good as refused); 2 and 5 hold at
+    # 0.2 m/s each: the newest of equals; episode 1 (0.29) is outside the last 4
+    assert x.tolist() == [5.0] and block["source"] == "mean of episode 5" and block["tried"] == 4 and block["held"] == 2
+    x, block = choose_answer(np.array([9.0]), means, eps, _Sim(sim.table), 2e-3, 0.01, 5)
+    assert x.tolist() == [1.0] and block["episode"] == 1 and block["held"] == 3  # the fastest that holds
     assert block["final_mean"] == {"speeds_m_s": [0.30, pytest.approx(0.33)], "dt_change": pytest.approx(0.03 / 0.33)}
-    assert sim.calls == [(1, 2e-3), (1, 5e-4), (3, 2e-3), (3, 5e-4)]  # the history in one batch per step
-    # nothing within the last 2 holds: the final mean stands (verification flags it)
-    x, block = choose_answer(np.array([9.0]), means, eps, _Sim(sim.table), 2e-3, 0.01, 2)
-    assert x.tolist() == [9.0] and block["source"] == "final mean" and block["tried"] == 2 and "final_mean" in block
+    assert sim.calls == [(1, 2e-3), (1, 5e-4), (4, 2e-3), (4, 5e-4)]  # the history in one batch per step
+    # nothing within episodes 3-4 holds: the final mean stands (verification flags it)
+    x, block = choose_answer(np.array([9.0]), means[:4], eps[:4], _Sim(sim.table), 2e-3, 0.01, 2)
+    assert x.tolist() == [9.0] and block["source"] == "final mean" and block["tried"] == 2 and block["held"] == 0
+    assert "final_mean" in block
     # fallback 0: nothing simulated; a final mean that holds: only it
     quiet = _Sim(sim.table)
     assert choose_answer(np.array([9.0]), means, eps, quiet, 2e-3, 0.01, 0)[1]["tried"] == 0 and quiet.calls == []

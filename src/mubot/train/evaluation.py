@@ -21,8 +21,8 @@ verify``)::
     pose_perturbation_rad = 0.05
     seed = 1                      # other starts than the objective's: not those it was trained on
     tolerance = 0.01              # the project's rule: a number moving > 1 % is not a result
-    fallback = 10                 # when the final mean moves > tolerance at dt/4: the newest of
-                                  # the last `fallback` episodes' means that does not is the answer
+    fallback = 10                 # when the final mean moves > tolerance at dt/4: the answer is
+                                  # the best of the last `fallback` episodes' means that do not
                                   # (0: the final mean stands, flagged; mubot.train.answer)
 
 A perturbed start moves every neuron state of the CPG (x, x', interneurons included) by a normal

@@ -388,14 +388,14 @@ def _gait_config(sim: SimConfig) -> SimConfig:
 
 def _answer(cfg: TrainConfig, run_dir: Path, final_mean: np.ndarray) -> tuple[np.ndarray, dict]:
     """The run's answer and final.json's ``answer`` block (mubot.train.answer): the final mean,
-    or the newest episode mean that holds at dt/4 when it does not."""
+    or when it does not hold at dt/4 the best of the last episodes' means that do."""
     plain = replace(cfg, evaluation=replace(cfg.evaluation, starts=1))  # from rest, as verification
 
-    def speeds(X: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    def speeds(X: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         ev = evaluate(plain, X, sim=SimConfig(duration=cfg.sim.duration, dt=dt, record_rate=cfg.sim.record_rate,
                                               threads=cfg.sim.threads))
         bad = np.asarray(ev.metrics["diverged"], bool) | np.array([w is not None for w in (ev.refused or [None] * len(X))])
-        return ev.metrics["mean_forward_speed_m_s"], bad
+        return ev.metrics["mean_forward_speed_m_s"], ev.rewards, bad
 
     n = cfg.verification.fallback
     means = episodes = np.zeros((0, len(final_mean)))

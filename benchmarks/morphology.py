@@ -175,20 +175,24 @@ def robust_rows(quick: bool = False, cached_only: bool = False) -> list[dict]:
 
 def robust_markdown(rows: list[dict]) -> str:
     """One line per objective: the speed from rest over its seeds (median [IQR], worst), the largest
-    change at dt/4, the seeds moving > 1 % there, and the seeds start-sensitive (> 1 % over the 8
-    perturbed starts of the verification) with the median of their largest change."""
+    change at dt/4, the seeds moving > 1 % there, the seeds start-sensitive (> 1 % over the 8
+    perturbed starts of the verification) with the median of their largest change, and each seed's
+    slowest perturbed start (median over the seeds, and the slowest of all), m/s."""
     out = ["| objective | seeds | from rest m/s: median [IQR] | worst (seed) | dt/4 max | > 1 % at dt/4 "
-           "| start-sensitive | 8 perturbed starts' largest change: median [max] |", "|" + " --- |" * 8]
+           "| start-sensitive | 8 perturbed starts' largest change: median [max] | slowest perturbed start m/s: median [worst] |",
+           "|" + " --- |" * 9]
     for row in rows:
         rs = row["runs"]
         if not rs:
-            out.append(f"| {row['value']} | 0 | – | – | – | – | – | – |")
+            out.append(f"| {row['value']} | 0 | – | – | – | – | – | – | – |")
             continue
         c = cells(row)
         ch = np.array([r["verification"]["start_change"] for r in rs])
         sens = sum(r["verification"]["start_sensitive"] for r in rs)
+        slow = np.array([min(r["verification"]["start_speeds_m_s"]) for r in rs])
         out.append(f"| {row['value']} | {c['n']} | {c['speed']} | {c['worst']} | {c['dt4']} | {c['moved']} | "
-                   f"{sens} of {len(rs)} | {100 * np.median(ch):.2g} % [{100 * ch.max():.2g} %] |")
+                   f"{sens} of {len(rs)} | {100 * np.median(ch):.2g} % [{100 * ch.max():.2g} %] | "
+                   f"{np.median(slow):.4f} [{slow.min():.4f}] |")
     return "\n".join(out)
 
 

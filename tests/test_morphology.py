@@ -36,12 +36,14 @@ def test_from_rest_reports_the_answer_from_rest_not_the_mean_over_starts():
 
 def test_the_robust_table_counts_dt4_movers_and_start_sensitive_seeds():
     # from rest 0.1, 0.2, 0.3, 0.4: median 0.25, quartiles 0.175 and 0.325 (linear interpolation);
+    # each run's perturbed starts are at rest's speed and above, so the slowest start is its speed;
     # seed 1 moves 4.8 % at dt/4 (0.01 of its 0.21 there), seeds 2 and 3 swim 3 % and 20 % away from a perturbed start
     runs = [_run(0, 0.1, 0.9, 0.1, 0.0), _run(1, 0.2, 0.9, 0.21, 0.004), _run(2, 0.3, 0.9, 0.3, 0.03),
             _run(3, 0.4, 0.9, 0.4, 0.2)]
     row = {"factor": "co-design", "value": "robust", "runs": [morphology.from_rest(r) for r in runs]}
     line = morphology.robust_markdown([row, {**row, "value": "empty", "runs": []}]).splitlines()
     cellz = [c.strip() for c in line[2].split("|")[1:-1]]
-    assert cellz == ["robust", "4", "0.25 [0.175–0.325]", "0.1 (seed 0)", "4.8 %", "1 of 4", "2 of 4", "1.7 % [20 %]"]
+    assert cellz == ["robust", "4", "0.25 [0.175–0.325]", "0.1 (seed 0)", "4.8 %", "1 of 4", "2 of 4", "1.7 % [20 %]",
+                     "0.2500 [0.1000]"]
     assert line[3].startswith("| empty | 0 |")
     assert morphology.cells(row)["sensitive"] == "2 of 4"

@@ -177,10 +177,8 @@ def _tell(study, trial, run, progress, stop: threading.Event) -> None:
         trial.set_user_attr("error", str(exc))
         study.tell(trial, state=optuna.trial.TrialState.FAIL)
         progress(trial.number, f"failed: {exc}")
-    except (KeyboardInterrupt, Interrupted):
-        _interrupt(study, trial, stop)
     except BaseException as exc:
-        if _by_interrupt(exc):
+        if _by_interrupt(exc):  # Ctrl-C, a sibling's kill, or an error raised while handling one
             _interrupt(study, trial, stop)
         stop.set()
         study.tell(trial, state=optuna.trial.TrialState.FAIL)

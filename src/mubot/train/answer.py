@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from .verify import SPEED_FLOOR
+from .verify import relative_change
 
 __all__ = ["Speeds", "choose_answer", "moved"]
 
@@ -46,7 +46,7 @@ Speeds = Callable[[np.ndarray, float], tuple[np.ndarray, np.ndarray, np.ndarray]
 def moved(v_dt: np.ndarray, v_dt4: np.ndarray, bad_dt: np.ndarray, bad_dt4: np.ndarray, tolerance: float) -> tuple[np.ndarray, np.ndarray]:
     """(relative change |v(dt) − v(dt/4)| / max(|v(dt/4)|, 1 mm/s), whether each row fails as
     an answer: the change above ``tolerance``, or a rollout that failed at either step)."""
-    change = np.abs(v_dt - v_dt4) / np.maximum(np.abs(v_dt4), SPEED_FLOOR)
+    change = relative_change(v_dt, v_dt4)
     return change, (change > tolerance) | np.asarray(bad_dt, bool) | np.asarray(bad_dt4, bool)
 
 

@@ -398,7 +398,7 @@ def _answer(cfg: TrainConfig, run_dir: Path, final_mean: np.ndarray) -> tuple[np
         return ev.metrics["mean_forward_speed_m_s"], ev.rewards, bad
 
     n = cfg.verification.fallback
-    means = episodes = np.zeros((0, len(final_mean)))
+    means, episodes = np.zeros((0, len(final_mean))), np.zeros(0, dtype=int)
     if n:
         m = read_metrics(run_dir)
         means = np.column_stack([m[f"mu_{name}"] for name in cfg.design.names])

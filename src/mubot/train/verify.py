@@ -32,7 +32,7 @@ from ..sim import SimConfig
 from .config import TrainConfig
 from .evaluation import VerificationSettings, perturbed_starts
 
-__all__ = ["Problem", "verify", "SPEED_FLOOR", "flag_line"]
+__all__ = ["Problem", "verify", "SPEED_FLOOR", "flag_line", "relative_change"]
 
 #: m/s: the smallest speed a relative change is measured against (a gait that does not swim
 #: moves by less than 1 % of 1 mm/s, not of nothing)
@@ -69,8 +69,15 @@ def _scores(pb: Problem, x: np.ndarray, dt: float, start: Start) -> tuple[np.nda
     return m["mean_forward_speed_m_s"], pb.reward(rec), rec.diverged
 
 
+def relative_change(v: np.ndarray, ref: np.ndarray | float) -> np.ndarray:
+    """|v − ref| / max(|ref|, SPEED_FLOOR), elementwise (speeds in m/s): the dt and start rules'
+    measure of how far a speed moved."""
+    ref = np.asarray(ref, dtype=float)
+    return np.abs(np.asarray(v, dtype=float) - ref) / np.maximum(np.abs(ref), SPEED_FLOOR)
+
+
 def _change(v: np.ndarray, ref: float) -> float:
-    return float(np.max(np.abs(np.asarray(v) - ref)) / max(abs(ref), SPEED_FLOOR)) if np.size(v) else 0.0
+    return float(np.max(relative_change(v, ref))) if np.size(v) else 0.0
 
 
 def verify(pb: Problem, x: np.ndarray, settings: VerificationSettings) -> dict:

@@ -2,9 +2,9 @@
 options every kernel uses, RK4's continuous extension, and a small Cholesky solver.
 
 Every kernel is compiled with :func:`jit`: cached on disk, NumPy's error model (a division by
-zero gives inf, not an exception), and ``fastmath={"contract"}``: LLVM may fuse a*b + c into one
-FMA instruction (faster; deterministic on a given machine, though not bit-identical across CPUs
-with and without FMA). Nothing else is relaxed: no reassociation, NaN and infinity semantics kept.
+zero gives inf, not an exception), and no fast-math at all: every a*b + c rounds twice, as the C lane
+kernel (``sim/lanes.c``, built with ``-ffp-contract=off``) computes it, so the two agree to the bit
+and on every CPU with or without FMA (contraction was ~3 % faster here; the lanes are ~2×).
 Kernels that allocate nothing also pass ``nrt=False``: no reference counting of their array
 arguments (borrowed from the caller), which cost ~150 ns a call in atomic increments, more than
 the kinematics themselves.
@@ -22,7 +22,7 @@ import numba as nb
 __all__ = ["FASTMATH", "KERNEL_MODULES", "jit", "rk4_dense_weights", "monotone_pieces", "first_sign_change", "cholesky",
            "cholesky_solve", "cholesky_back"]
 
-FASTMATH = {"contract"}
+FASTMATH = False
 #: the modules with compiled code (relative to the package): Numba's disk cache is keyed on
 #: each function's own file, so editing one of these must drop the cached code of all of them
 #: (a caller compiled with an edited callee inlined would otherwise run stale)

@@ -23,7 +23,7 @@ from ..errors import ConfigError
 from ..physics.fluid import Fluid
 from ..physics.model import model_for
 from ..robot import Robot, load_robot
-from . import kernel
+from . import kernel, lanes
 from .config import DEFAULT_DT, SimConfig, whole_multiple
 from .controllers import SCHEDULE, ControllerBatch
 from .recording import Recording
@@ -64,14 +64,16 @@ def _n_threads(threads: int | None, batch: int) -> int:
     return max(1, min(n, batch))
 
 
-def in_chunks(batch: int, threads: int | None, work: Callable[[slice], None]) -> None:
+def in_chunks(batch: int, threads: int | None, work: Callable[[slice], None], align: int = 1) -> None:
     """Call ``work`` on contiguous slices covering range(batch), over the thread pool (``threads``;
-    None: one per CPU). For compiled code that releases the GIL and treats each item alone, so the
-    result does not depend on the split."""
-    nt = _n_threads(threads, batch)
+    None: one per CPU), each starting at a multiple of ``align`` (the lane kernel's groups). For
+    compiled code that releases the GIL and treats each item alone, so the result does not depend
+    on the split."""
+    groups = -(-batch // align)
+    nt = _n_threads(threads, groups)
     # more chunks than threads: items differ in cost (impacts), the pool balances the load
-    n_chunks = 1 if nt == 1 else min(batch, 4 * nt)
-    bounds = np.linspace(0, batch, n_chunks + 1).round().astype(int)
+    n_chunks = 1 if nt == 1 else min(groups, 4 * nt)
+    bounds = np.minimum(np.linspace(0, groups, n_chunks + 1).round().astype(int) * align, batch)
     if nt == 1:
         work(slice(0, batch))
         return
@@ -130,12 +132,14 @@ def _run(robot: Robot, fluid: Fluid, controller: ControllerBatch, state: State, 
     P = _tables(robot, fluid, controller.batch, variants)
     rows = np.ascontiguousarray(controller.rows, dtype=np.float64)
     spc = steps_per_command(controller, dt)
+    # the lane kernel where it serves the batch (bit-identical numbers), else the Numba one
+    run, align = (lanes.rollout_batch, lanes.WIDTH) if lanes.serves(controller.kind, P, state.z.shape[1]) else (kernel.rollout_batch, 1)
 
     def chunk(s: slice) -> None:
-        kernel.rollout_batch(P[s], controller.kind, rows[s], spc, dt, n_records, steps_per_record,
-                             State(*(a[s] for a in state)), Records(*(a[s] for a in records)))
+        run(P[s], controller.kind, rows[s], spc, dt, n_records, steps_per_record, State(*(a[s] for a in state)),
+            Records(*(a[s] for a in records)))
 
-    in_chunks(rows.shape[0], threads, chunk)
+    in_chunks(rows.shape[0], threads, chunk, align)
 
 
 def _pieces(n: int, k: int) -> list[tuple[int, int]]:

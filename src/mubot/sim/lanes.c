@@ -1,0 +1,1055 @@
+/* The lane kernel: the time loop of mubot.sim.kernel for four rollouts at once (SIMD lanes).
+
+   The same equations, in the same order of floating-point operations, as the scalar Numba kernels
+   (sim/kernel.py, physics/kernel.py, physics/stops.py, numerics.py, the stateless controller
+   kinds): built with -ffp-contract=off as those are compiled without FMA contraction, so each
+   lane's numbers equal the scalar kernel's to the bit, whatever rollouts share its group, the
+   batch split or the thread count (tests/test_lanes.py).
+
+   A group of four rollouts steps together. The right-hand side (kinematics, mass matrix, fluid
+   wrenches, coils, Cholesky factor and solve) runs on vectors of four doubles (GCC vector types:
+   AVX2 where the CPU has it); sin and cos are the C library's, lane by lane (a vector libm would
+   round differently). What is per rollout stays scalar on its lane: the joints held on their
+   stops (the constraint solves of physics/stops.py), the event searches, impacts and the motion
+   to an event on the step's continuous extension. A lane with an event inside a step goes on with
+   the rest of its step in the next pass of the group's RK4 (its own time and step length, the
+   others' results discarded): masked, per-lane event handling.
+
+   Not here (the Numba kernel runs them): controllers with a state (matsuoka) and compliant stops
+   (their sub-stepping differs per rollout). */
+
+#include <float.h>
+#include <math.h>
+#include <stdint.h>
+#include <stdlib.h>
+#include <string.h>
+
+#define NL 4
+typedef double v4 __attribute__((vector_size(32), aligned(32)));
+typedef long long m4 __attribute__((vector_size(32), aligned(32)));
+
+static inline v4 vsel(m4 c, v4 a, v4 b) { return (v4)(((m4)a & c) | ((m4)b & ~c)); }
+static inline v4 vb(double x) { return (v4){x, x, x, x}; }
+static inline v4 vabs(v4 x) { return (v4)((m4)x & (m4){INT64_MAX, INT64_MAX, INT64_MAX, INT64_MAX}); }
+static inline v4 vsqrt(v4 x) {
+    v4 r;
+    for (int l = 0; l < NL; l++) r[l] = sqrt(x[l]);
+    return r;
+}
+
+/* controller kinds (mubot.sim.controllers) */
+#define K_SCHEDULE 0
+#define K_SINE 1
+
+/* constants of sim/kernel.py */
+#define MAX_RATE 1.0e3
+#define CLIP_SAMPLES 8
+#define CLIP_NEAR 0.02
+#define MAX_EVENTS_PER_JOINT 4
+#define STICK_RATE 1.0e-6
+#define PEN_TOL 1.0e-12
+#define DIP_TOL 1.0e-6
+
+/* rows of the packed model table, in the order the caller passes them (mubot.sim.lanes.FIELDS) */
+enum { F_L, F_MASS, F_MVV, F_MVW, F_MWW, F_MA0, F_MAL, F_H0, F_HK, F_KD, F_KF, F_FFWD, F_FBWD, F_LO, F_UP, F_INVR,
+       F_K0, F_K2, F_VMAX, F_EMF, F_STOPS, F_RES, F_KJ, F_CJ, F_KS, F_CS, NF };
+
+/* rows of W (physics/kernel.py) */
+enum { W_C, W_S, W_U, W_V, W_BU, W_BV, W_FU, W_FV, W_FW, W_Q, W_T, W_C2, W_S2, W_A1, W_A2, W_A3, NW };
+
+/* rows of the stage scratch (sim/kernel.py's S, the rows a stateless controller uses) */
+enum { R_QS, R_QDS, R_K1Q, R_K1V = R_K1Q + 4, R_K1E = R_K1V + 4, R_VS1 = R_K1E + 4, R_CUR = R_VS1 + 4, R_MU1, R_MU4,
+       R_Q1, R_QD1, R_E1, NS };
+
+/* rows of the joint-stop scratch SS (physics/stops.py) */
+enum { SS_LAM, SS_V0, SS_ACT, SS_YSUM, SS_Y0 };
+
+typedef struct {
+    int N, n, nj, kind, row_len;
+    long spc;
+    double dt;
+    v4 *P;  /* [NF][N] */
+    v4 *W;  /* [NW][n] */
+    v4 *M;  /* [n][n] */
+    v4 *S;  /* [NS][n] */
+    v4 *q, *qd, *e;  /* [n], [n], [nj] */
+    v4 *qb, *qdb, *Wb, *Mb;  /* one lane broadcast: impacts */
+    double *lock;  /* [NL][nj] */
+    double *SS;    /* [NL][(3 nj + 4) n] */
+    double *Ms;    /* [n][n]: one lane's factor */
+    double *x;     /* [n] */
+    double *Vt, *G, *GA, *GB;  /* [nj] */
+    const double *row[NL];
+    long step[NL];
+} Group;
+
+#define PV(g, f, i) ((g)->P[(f) * (g)->N + (i)])
+#define WV(W, n, r, i) ((W)[(r) * (n) + (i)])
+#define MV(M, n, i, j) ((M)[(i) * (n) + (j)])
+#define SV(g, r, i) ((g)->S[(r) * (g)->n + (i)])
+#define SSV(SS, n, r, i) ((SS)[(r) * (n) + (i)])
+
+/* ---- the right-hand side, four lanes (physics/kernel.py) ---- */
+
+static void kinematics4(const Group *g, const v4 *q, const v4 *qd, v4 *W) {
+    const int N = g->N, n = g->n;
+    v4 pdx = qd[0], pdy = qd[1], bx = vb(0.0), by = vb(0.0);
+    for (int i = 0; i < N; i++) {
+        v4 om = qd[2 + i], ci, si;
+        for (int l = 0; l < NL; l++) {
+            ci[l] = cos(q[2 + i][l]);
+            si[l] = sin(q[2 + i][l]);
+        }
+        WV(W, n, W_C, i) = ci;
+        WV(W, n, W_S, i) = si;
+        v4 ui = ci * pdx + si * pdy;
+        v4 vi = -si * pdx + ci * pdy;
+        WV(W, n, W_U, i) = ui;
+        WV(W, n, W_V, i) = vi;
+        WV(W, n, W_BU, i) = om * vi + ci * bx + si * by;
+        WV(W, n, W_BV, i) = -om * ui - si * bx + ci * by;
+        v4 lw = PV(g, F_L, i) * om;
+        pdx += lw * si;
+        pdy -= lw * ci;
+        bx += lw * om * ci;
+        by += lw * om * si;
+    }
+}
+
+static void mass_matrix4(const Group *g, v4 *W, v4 *M) {
+    const int N = g->N, n = g->n;
+    v4 tt = vb(0.0), cc = vb(0.0), ss = vb(0.0), a1 = vb(0.0), a2 = vb(0.0), a3 = vb(0.0);
+    for (int k = N - 1; k >= 0; k--) {
+        WV(W, n, W_T, k) = tt;
+        WV(W, n, W_C2, k) = cc;
+        WV(W, n, W_S2, k) = ss;
+        WV(W, n, W_A1, k) = a1;
+        WV(W, n, W_A2, k) = a2;
+        WV(W, n, W_A3, k) = a3;
+        v4 m = PV(g, F_MASS, k), v = PV(g, F_MVV, k), ck = WV(W, n, W_C, k), sk = WV(W, n, W_S, k);
+        tt += m + v;
+        cc += (v - m) * (ck * ck - sk * sk);
+        ss += (v - m) * 2.0 * sk * ck;
+        a1 += (m - v) * sk * ck;
+        a2 += m * ck * ck + v * sk * sk;
+        a3 += m * sk * sk + v * ck * ck;
+    }
+    MV(M, n, 0, 0) = a2;
+    MV(M, n, 0, 1) = a1;
+    MV(M, n, 1, 1) = a3;
+    for (int j = 0; j < N; j++) {
+        v4 cj = WV(W, n, W_C, j), sj = WV(W, n, W_S, j), lj = PV(g, F_L, j), mvw = PV(g, F_MVW, j);
+        MV(M, n, 0, 2 + j) = -lj * (WV(W, n, W_A1, j) * cj - WV(W, n, W_A2, j) * sj) - mvw * sj;
+        MV(M, n, 1, 2 + j) = -lj * (WV(W, n, W_A3, j) * cj - WV(W, n, W_A1, j) * sj) + mvw * cj;
+        for (int k = j; k < N; k++) {
+            v4 ck = WV(W, n, W_C, k), sk = WV(W, n, W_S, k), lk = PV(g, F_L, k);
+            v4 cm = cj * ck + sj * sk;
+            v4 cp = cj * ck - sj * sk;
+            v4 sp = sj * ck + cj * sk;
+            v4 val = 0.5 * lj * lk * (cm * WV(W, n, W_T, k) + cp * WV(W, n, W_C2, k) + sp * WV(W, n, W_S2, k));
+            if (k > j)
+                val -= PV(g, F_MVW, k) * lj * cm;
+            else
+                val += PV(g, F_MWW, j);
+            MV(M, n, 2 + j, 2 + k) = val;
+        }
+    }
+}
+
+static void segment_wrenches4(const Group *g, const v4 *qd, v4 *W) {
+    const int N = g->N, n = g->n;
+    const double third = 1.0 / 3.0;
+    for (int i = 0; i < N; i++) {
+        v4 ui = WV(W, n, W_U, i), vi = WV(W, n, W_V, i), om = qd[2 + i], li = PV(g, F_L, i);
+        v4 m = PV(g, F_MASS, i), mvv = PV(g, F_MVV, i), mvw = PV(g, F_MVW, i);
+        v4 pu = m * ui;
+        v4 pv = mvv * vi + mvw * om;
+        v4 bwu = m * WV(W, n, W_BU, i) - om * pv;
+        v4 bwv = mvv * WV(W, n, W_BV, i) + om * pu;
+        v4 bww = mvw * WV(W, n, W_BV, i) + ui * pv - vi * pu;
+        v4 form = vsel(ui > 0.0, PV(g, F_FFWD, i), PV(g, F_FBWD, i));
+        v4 fu = -(PV(g, F_KF, i) + form) * vabs(ui) * ui;
+        v4 h0 = PV(g, F_H0, i), hk = PV(g, F_HK, i);
+        v4 omsafe = vsel(vabs(om) > 1e-12, om, vb(1e-12));
+        v4 ss = vi / omsafe;
+        ss = vsel(ss < 0.0, vb(0.0), vsel(ss > li, li, ss));
+        v4 c0 = vi * vi * h0;
+        v4 c1 = vi * vi * hk - 2.0 * vi * om * h0;
+        v4 c2 = om * om * h0 - 2.0 * vi * om * hk;
+        v4 c3 = om * om * hk;
+        v4 a1 = 0.5 * c1, a2 = third * c2, a3 = 0.25 * c3;
+        v4 b0 = 0.5 * c0, b1 = third * c1, b2 = 0.25 * c2, b3 = 0.2 * c3;
+        v4 f0s = ss * (c0 + ss * (a1 + ss * (a2 + ss * a3)));
+        v4 f0l = li * (c0 + li * (a1 + li * (a2 + li * a3)));
+        v4 f1s = ss * ss * (b0 + ss * (b1 + ss * (b2 + ss * b3)));
+        v4 f1l = li * li * (b0 + li * (b1 + li * (b2 + li * b3)));
+        v4 wl = vi - om * li;
+        v4 sg0 = vsel(vi > 0.0, vb(1.0), vsel(vi < 0.0, vb(-1.0), vb(0.0)));
+        v4 sgl = vsel(wl > 0.0, vb(1.0), vsel(wl < 0.0, vb(-1.0), vb(0.0)));
+        v4 i0 = sg0 * f0s + sgl * (f0l - f0s);
+        v4 i1 = sg0 * f1s + sgl * (f1l - f1s);
+        v4 kd = PV(g, F_KD, i);
+        v4 fv = -kd * i0;
+        v4 fw = kd * i1;
+        v4 mal = PV(g, F_MAL, i), ma0 = PV(g, F_MA0, i);
+        fu += 0.5 * mal * wl * wl - 0.5 * ma0 * vi * vi;
+        v4 ft = -mal * ui * wl;
+        fv += ft + ma0 * ui * vi;
+        fw -= li * ft;
+        WV(W, n, W_FU, i) = fu - bwu;
+        WV(W, n, W_FV, i) = fv - bwv;
+        WV(W, n, W_FW, i) = fw - bww;
+    }
+}
+
+static void cholesky4(int n, v4 *M) {
+    for (int j = 0; j < n; j++) {
+        v4 acc = MV(M, n, j, j);
+        for (int k = 0; k < j; k++) acc -= MV(M, n, j, k) * MV(M, n, j, k);
+        v4 inv = 1.0 / vsqrt(acc);
+        MV(M, n, j, j) = inv;
+        for (int i = j + 1; i < n; i++) {
+            acc = MV(M, n, j, i);
+            for (int k = 0; k < j; k++) acc -= MV(M, n, i, k) * MV(M, n, j, k);
+            MV(M, n, i, j) = acc * inv;
+        }
+    }
+}
+
+static void cholesky_solve4(int n, const v4 *M, const v4 *b, v4 *x) {
+    for (int i = 0; i < n; i++) {
+        v4 acc = b[i];
+        for (int k = 0; k < i; k++) acc -= MV(M, n, i, k) * x[k];
+        x[i] = acc * MV(M, n, i, i);
+    }
+    for (int i = n - 1; i >= 0; i--) {
+        v4 acc = x[i];
+        for (int k = i + 1; k < n; k++) acc -= MV(M, n, k, i) * x[k];
+        x[i] = acc * MV(M, n, i, i);
+    }
+}
+
+/* q̈ into qdd and the coil currents into cur (accel); M keeps the Cholesky factor */
+static void accel4(const Group *g, const v4 *q, const v4 *qd, const v4 *V, v4 *qdd, v4 *cur) {
+    const int N = g->N, n = g->n;
+    v4 *W = g->W, *M = g->M;
+    kinematics4(g, q, qd, W);
+    mass_matrix4(g, W, M);
+    segment_wrenches4(g, qd, W);
+    v4 fx = vb(0.0), fy = vb(0.0);
+    for (int i = N - 1; i >= 0; i--) {
+        v4 ci = WV(W, n, W_C, i), si = WV(W, n, W_S, i);
+        WV(W, n, W_Q, 2 + i) = -PV(g, F_L, i) * (ci * fy - si * fx) + WV(W, n, W_FW, i);
+        fx += ci * WV(W, n, W_FU, i) - si * WV(W, n, W_FV, i);
+        fy += si * WV(W, n, W_FU, i) + ci * WV(W, n, W_FV, i);
+    }
+    WV(W, n, W_Q, 0) = fx;
+    WV(W, n, W_Q, 1) = fy;
+    for (int k = 0; k < N - 1; k++) {
+        v4 phi = q[3 + k] - q[2 + k], phid = qd[3 + k] - qd[2 + k];
+        v4 vmax = PV(g, F_VMAX, k), vk = V[k];
+        vk = vsel(vk > vmax, vmax, vsel(vk < -vmax, -vmax, vk));
+        v4 K = PV(g, F_K0, k) + PV(g, F_K2, k) * phi * phi;
+        v4 I = (vk - PV(g, F_EMF, k) * phid * K) * PV(g, F_INVR, k);
+        v4 t = K * I;
+        cur[k] = I;
+        /* passive_torque */
+        v4 pt = -PV(g, F_KJ, k) * phi - PV(g, F_CJ, k) * phid;
+        v4 ks = PV(g, F_KS, k), up = PV(g, F_UP, k), lo = PV(g, F_LO, k), cs = PV(g, F_CS, k);
+        v4 tsu = -ks * (phi - up) - cs * phid;
+        v4 tsl = ks * (lo - phi) - cs * phid;
+        m4 on = ks > 0.0;
+        pt = vsel(on & (phi > up) & (tsu < 0.0), pt + tsu, pt);
+        pt = vsel(on & ~(phi > up) & (phi < lo) & (tsl > 0.0), pt + tsl, pt);
+        t += pt;
+        WV(W, n, W_Q, 3 + k) += t;
+        WV(W, n, W_Q, 2 + k) -= t;
+    }
+    cholesky4(n, M);
+    cholesky_solve4(n, M, &WV(W, n, W_Q, 0), qdd);
+}
+
+/* ---- joint stops, one lane (physics/stops.py); M: one lane's factor, n × n ---- */
+
+static void cholesky_back(int n, const double *M, double *x) {
+    for (int i = n - 1; i >= 0; i--) {
+        double acc = x[i];
+        for (int k = i + 1; k < n; k++) acc -= M[k * n + i] * x[k];
+        x[i] = acc * M[i * n + i];
+    }
+}
+
+static void solve_locked(double *SS, int n, const double *act, int nj, int A0, int G0) {
+    int na = 0;
+    for (int k = 0; k < nj; k++) {
+        SSV(SS, n, SS_LAM, k) = 0.0;
+        if (act[k] != 0.0) na++;
+    }
+    if (na == 0) return;
+    int ia = 0;
+    for (int a = 0; a < nj; a++) {
+        if (act[a] == 0.0) continue;
+        int ib = 0;
+        for (int b = 0; b < nj; b++) {
+            if (act[b] == 0.0) continue;
+            SSV(SS, n, A0 + ia, ib) = SSV(SS, n, G0 + a, b);
+            ib++;
+        }
+        SSV(SS, n, A0 + ia, na) = -(SSV(SS, n, SS_V0, 3 + a) - SSV(SS, n, SS_V0, 2 + a));
+        ia++;
+    }
+    for (int c = 0; c < na; c++) {
+        double piv = 1.0 / SSV(SS, n, A0 + c, c);
+        for (int r = c + 1; r < na; r++) {
+            double f = SSV(SS, n, A0 + r, c) * piv;
+            for (int cc = c; cc < na + 1; cc++) SSV(SS, n, A0 + r, cc) -= f * SSV(SS, n, A0 + c, cc);
+        }
+    }
+    for (int c = na - 1; c >= 0; c--) {
+        double acc = SSV(SS, n, A0 + c, na);
+        for (int cc = c + 1; cc < na; cc++) acc -= SSV(SS, n, A0 + c, cc) * SSV(SS, n, A0 + cc, na);
+        SSV(SS, n, A0 + c, na) = acc / SSV(SS, n, A0 + c, c);
+    }
+    ia = 0;
+    for (int k = 0; k < nj; k++)
+        if (act[k] != 0.0) {
+            SSV(SS, n, SS_LAM, k) = SSV(SS, n, A0 + ia, na);
+            ia++;
+        }
+}
+
+static void add_stop_response(const double *M, const double *act, double *v, double *SS, int n, int nj) {
+    double *ys = &SSV(SS, n, SS_YSUM, 0);
+    for (int i = 0; i < n; i++) ys[i] = 0.0;
+    for (int k = 0; k < nj; k++) {
+        if (act[k] == 0.0) continue;
+        double lam = SSV(SS, n, SS_LAM, k);
+        const double *yk = &SSV(SS, n, SS_Y0 + k, 0);
+        for (int i = 2 + k; i < n; i++) ys[i] += lam * yk[i];
+    }
+    cholesky_back(n, M, ys);
+    for (int i = 0; i < n; i++) v[i] += ys[i];
+}
+
+static void hold_locked_equality(const double *M, const double *side, double *v, double *SS, int n, int nj, int na) {
+    int G0 = SS_Y0 + nj, A0 = G0 + nj, ia = 0;
+    for (int a = 0; a < nj; a++)
+        if (side[a] != 0.0) {
+            SSV(SS, n, SS_ACT, ia) = a;
+            SSV(SS, n, A0 + ia, na) = -(v[3 + a] - v[2 + a]);
+            ia++;
+        }
+    for (ia = 0; ia < na; ia++) {
+        int ka = (int)SSV(SS, n, SS_ACT, ia);
+        for (int ib = 0; ib < ia + 1; ib++) {
+            int kb = (int)SSV(SS, n, SS_ACT, ib);
+            double acc = 0.0;
+            for (int i = 2 + (ka > kb ? ka : kb); i < n; i++) acc += SSV(SS, n, SS_Y0 + ka, i) * SSV(SS, n, SS_Y0 + kb, i);
+            for (int c = 0; c < ib; c++) acc -= SSV(SS, n, A0 + ia, c) * SSV(SS, n, A0 + ib, c);
+            if (ib == ia)
+                SSV(SS, n, A0 + ia, ia) = sqrt(acc);
+            else
+                SSV(SS, n, A0 + ia, ib) = acc / SSV(SS, n, A0 + ib, ib);
+        }
+    }
+    for (ia = 0; ia < na; ia++) {
+        double acc = SSV(SS, n, A0 + ia, na);
+        for (int c = 0; c < ia; c++) acc -= SSV(SS, n, A0 + ia, c) * SSV(SS, n, A0 + c, na);
+        SSV(SS, n, A0 + ia, na) = acc / SSV(SS, n, A0 + ia, ia);
+    }
+    for (ia = na - 1; ia >= 0; ia--) {
+        double acc = SSV(SS, n, A0 + ia, na);
+        for (int c = ia + 1; c < na; c++) acc -= SSV(SS, n, A0 + c, ia) * SSV(SS, n, A0 + c, na);
+        SSV(SS, n, A0 + ia, na) = acc / SSV(SS, n, A0 + ia, ia);
+    }
+    for (int k = 0; k < nj; k++) SSV(SS, n, SS_LAM, k) = 0.0;
+    for (ia = 0; ia < na; ia++) SSV(SS, n, SS_LAM, (int)SSV(SS, n, SS_ACT, ia)) = SSV(SS, n, A0 + ia, na);
+    add_stop_response(M, side, v, SS, n, nj);
+}
+
+static int constraint_rows(const double *M, const double *side, double *SS, int n, int nj) {
+    double *act = &SSV(SS, n, SS_ACT, 0);
+    int na = 0;
+    for (int k = 0; k < nj; k++) {
+        act[k] = side[k] * side[k];
+        if (side[k] == 0.0) continue;
+        na++;
+        double *yk = &SSV(SS, n, SS_Y0 + k, 0);
+        for (int i = 0; i < 2 + k; i++) yk[i] = 0.0;
+        for (int i = 2 + k; i < n; i++) {
+            double acc = i == 2 + k ? -1.0 : (i == 3 + k ? 1.0 : 0.0);
+            for (int j = 2 + k; j < i; j++) acc -= M[i * n + j] * yk[j];
+            yk[i] = acc * M[i * n + i];
+        }
+    }
+    return na;
+}
+
+static void gram(const double *side, double *SS, int n, int nj, int G0) {
+    for (int a = 0; a < nj; a++) {
+        if (side[a] == 0.0) continue;
+        const double *ya = &SSV(SS, n, SS_Y0 + a, 0);
+        for (int b = a; b < nj; b++) {
+            if (side[b] == 0.0) continue;
+            const double *yb = &SSV(SS, n, SS_Y0 + b, 0);
+            double acc = 0.0;
+            for (int i = 2 + b; i < n; i++) acc += ya[i] * yb[i];
+            SSV(SS, n, G0 + a, b) = acc;
+            SSV(SS, n, G0 + b, a) = acc;
+        }
+    }
+}
+
+static double rate_after(const double *SS, int n, const double *act, int nj, int G0, int k) {
+    double b = SSV(SS, n, SS_V0, 3 + k) - SSV(SS, n, SS_V0, 2 + k);
+    for (int j = 0; j < nj; j++)
+        if (act[j] != 0.0) b += SSV(SS, n, SS_LAM, j) * SSV(SS, n, G0 + k, j);
+    return b;
+}
+
+static int worst_violation(const double *side, const double *SS, int n, const double *act, int nj, int G0) {
+    double worst = 0.0, scale = 0.0;
+    int kw = -1;
+    for (int k = 0; k < nj; k++)
+        if (side[k] != 0.0) {
+            double r = fabs(SSV(SS, n, SS_V0, 3 + k) - SSV(SS, n, SS_V0, 2 + k));
+            scale = r > scale ? r : scale; /* Python's max(scale, r): scale unless r is larger */
+        }
+    double tol = 1e-12 * scale;
+    for (int k = 0; k < nj; k++) {
+        if (side[k] == 0.0 || act[k] == 2.0) continue;
+        if (act[k] != 0.0) {
+            double mu = -side[k] * SSV(SS, n, SS_LAM, k) * SSV(SS, n, G0 + k, k);
+            if (mu < -tol && mu < worst) {
+                worst = mu;
+                kw = k;
+            }
+        } else {
+            double b = -side[k] * rate_after(SS, n, act, nj, G0, k);
+            if (b < -tol && b < worst) {
+                worst = b;
+                kw = k;
+            }
+        }
+    }
+    return kw;
+}
+
+static int slow_separation(const double *side, const double *SS, int n, const double *act, int nj, int G0, double stick) {
+    for (int k = 0; k < nj; k++) {
+        if (side[k] == 0.0 || act[k] != 0.0) continue;
+        if (-side[k] * rate_after(SS, n, act, nj, G0, k) < stick) return k;
+    }
+    return -1;
+}
+
+static void lock_joints(const double *M, double *side, double *v, double *SS, int n, int release, double stick) {
+    int nj = n - 3, G0 = SS_Y0 + nj, A0 = G0 + nj;
+    int na = constraint_rows(M, side, SS, n, nj);
+    if (na == 0) return;
+    if (!release) {
+        hold_locked_equality(M, side, v, SS, n, nj, na);
+        return;
+    }
+    double *act = &SSV(SS, n, SS_ACT, 0);
+    for (int i = 0; i < n; i++) SSV(SS, n, SS_V0, i) = v[i];
+    gram(side, SS, n, nj, G0);
+    for (int it = 0; it < 4 * nj + 4; it++) {
+        solve_locked(SS, n, act, nj, A0, G0);
+        int kw = worst_violation(side, SS, n, act, nj, G0);
+        if (kw < 0 && stick > 0.0) {
+            kw = slow_separation(side, SS, n, act, nj, G0, stick);
+            if (kw >= 0) {
+                act[kw] = 2.0;
+                continue;
+            }
+        }
+        if (kw < 0) break;
+        act[kw] = 1.0 - act[kw];
+    }
+    for (int k = 0; k < nj; k++)
+        if (act[k] == 0.0) side[k] = 0.0;
+    add_stop_response(M, act, v, SS, n, nj);
+}
+
+/* ---- the controller (sim/controllers/schedule.py, sine.py), one lane ---- */
+
+static void command1(const Group *g, int l, double t, long step, double *V) {
+    const double *row = g->row[l];
+    if (g->kind == K_SCHEDULE) {
+        long n_cmd = g->row_len / g->nj;
+        long k = step / g->spc;
+        if (k > n_cmd - 1) k = n_cmd - 1;
+        for (int j = 0; j < g->nj; j++) V[j] = row[k * g->nj + j];
+    } else {
+        for (int j = 0; j < g->nj; j++) V[j] = row[0] * sin(2.0 * M_PI * row[1] * t - (double)j * row[2]);
+    }
+}
+
+/* ---- RK4 over the group (sim/kernel.py _deriv, _rk4) ---- */
+
+static inline double *lane_lock(Group *g, int l) { return g->lock + l * g->nj; }
+static inline double *lane_ss(Group *g, int l) { return g->SS + (size_t)l * (3 * g->nj + 4) * g->n; }
+
+static void deriv4(Group *g, const v4 *t, const v4 *q, const v4 *qd, int r, const int *live) {
+    const int n = g->n, nj = g->nj;
+    v4 *V = &SV(g, R_VS1 + r, 0), *cur = &SV(g, R_CUR, 0), *qdd = &SV(g, R_K1V + r, 0);
+    double Vl[64];
+    for (int l = 0; l < NL; l++) {
+        command1(g, l, t[0][l], g->step[l], Vl);
+        for (int k = 0; k < nj; k++) V[k][l] = Vl[k];
+    }
+    accel4(g, q, qd, V, qdd, cur);
+    for (int l = 0; l < NL; l++) {
+        if (!live[l]) continue;
+        double *lock = lane_lock(g, l);
+        int any = 0;
+        for (int k = 0; k < nj; k++) any |= lock[k] != 0.0;
+        if (!any) continue;
+        for (int i = 0; i < n; i++) {
+            for (int j = 0; j <= i; j++) g->Ms[i * n + j] = MV(g->M, n, i, j)[l];
+            g->x[i] = qdd[i][l];
+        }
+        lock_joints(g->Ms, lock, g->x, lane_ss(g, l), n, r == 0, 0.0);
+        for (int i = 0; i < n; i++) qdd[i][l] = g->x[i];
+    }
+    if (r == 0 || r == 3) {
+        v4 *mu = &SV(g, r == 0 ? R_MU1 : R_MU4, 0);
+        for (int l = 0; l < NL; l++) {
+            const double *lock = lane_lock(g, l), *SS = lane_ss(g, l);
+            for (int k = 0; k < nj; k++) mu[k][l] = lock[k] != 0.0 ? -lock[k] * SSV(SS, n, SS_LAM, k) : 0.0;
+        }
+    }
+    v4 *ed = &SV(g, R_K1E + r, 0);
+    for (int k = 0; k < nj; k++) ed[k] = cur[k] * cur[k] * PV(g, F_RES, k);
+    v4 *kq = &SV(g, R_K1Q + r, 0);
+    for (int i = 0; i < n; i++) kq[i] = qd[i];
+}
+
+/* one RK4 step of length h (per lane) from the group's state into rows R_Q1..; ok[l]: finite
+   and rates below MAX_RATE */
+static void rk4_4(Group *g, v4 t, v4 h, const int *live, int *ok) {
+    const int n = g->n, nj = g->nj;
+    v4 *qs = &SV(g, R_QS, 0), *qds = &SV(g, R_QDS, 0);
+    deriv4(g, &t, g->q, g->qd, 0, live);
+    for (int r = 1; r < 4; r++) {
+        v4 c = r < 3 ? 0.5 * h : h;
+        for (int i = 0; i < n; i++) {
+            qs[i] = g->q[i] + c * SV(g, R_K1Q + r - 1, i);
+            qds[i] = g->qd[i] + c * SV(g, R_K1V + r - 1, i);
+        }
+        v4 tc = t + c;
+        deriv4(g, &tc, qs, qds, r, live);
+    }
+    v4 w = h / 6.0;
+    m4 good = (m4){-1, -1, -1, -1};
+    for (int i = 0; i < n; i++) {
+        v4 a = g->q[i] + w * (SV(g, R_K1Q, i) + 2.0 * SV(g, R_K1Q + 1, i) + 2.0 * SV(g, R_K1Q + 2, i) + SV(g, R_K1Q + 3, i));
+        v4 b = g->qd[i] + w * (SV(g, R_K1V, i) + 2.0 * SV(g, R_K1V + 1, i) + 2.0 * SV(g, R_K1V + 2, i) + SV(g, R_K1V + 3, i));
+        good &= (vabs(b) < MAX_RATE) & (vabs(a) <= DBL_MAX);
+        SV(g, R_Q1, i) = a;
+        SV(g, R_QD1, i) = b;
+    }
+    for (int k = 0; k < nj; k++)
+        SV(g, R_E1, k) = g->e[k] + w * (SV(g, R_K1E, k) + 2.0 * SV(g, R_K1E + 1, k) + 2.0 * SV(g, R_K1E + 2, k) + SV(g, R_K1E + 3, k));
+    for (int l = 0; l < NL; l++) ok[l] = good[l] != 0;
+}
+
+/* ---- events, one lane (sim/kernel.py, numerics.py) ---- */
+
+static void dense_weights(double frac, double *b1, double *b2, double *b4) {
+    double t2 = frac * frac, t3 = t2 * frac;
+    *b1 = frac - 1.5 * t2 + (2.0 / 3.0) * t3;
+    *b2 = t2 - (2.0 / 3.0) * t3;
+    *b4 = -0.5 * t2 + (2.0 / 3.0) * t3;
+}
+
+static void monotone_pieces(double ca, double cb, double cc, double *r1o, double *r2o) {
+    double r1 = 2.0, r2 = 2.0, qa = 3.0 * cc, qb = 2.0 * cb;
+    if (fabs(qa) > 1e-14 * (fabs(qb) + fabs(ca))) {
+        double disc = qb * qb - 4.0 * qa * ca;
+        if (disc >= 0.0) {
+            double sq = sqrt(disc);
+            double qq = -0.5 * (qb + (qb >= 0.0 ? sq : -sq));
+            double x1 = qq / qa;
+            double x2 = qq != 0.0 ? ca / qq : 2.0;
+            r1 = x2 < x1 ? x2 : x1; /* min(x1, x2) */
+            r2 = x2 > x1 ? x2 : x1; /* max(x1, x2) */
+        }
+    } else if (qb != 0.0) {
+        r1 = -ca / qb;
+    }
+    if (!(0.0 < r1 && r1 < 1.0)) {
+        r1 = r2;
+        r2 = 2.0;
+    }
+    if (!(0.0 < r1 && r1 < 1.0)) r1 = 2.0;
+    if (!(0.0 < r2 && r2 < 1.0)) r2 = 2.0;
+    *r1o = r1;
+    *r2o = r2;
+}
+
+static double cubic_root_up(double c0, double a, double b, double c, double lo_s, double hi_s) {
+    for (int i = 0; i < 52; i++) {
+        double sm = 0.5 * (lo_s + hi_s);
+        if (c0 + sm * (a + sm * (b + sm * c)) >= 0.0)
+            hi_s = sm;
+        else
+            lo_s = sm;
+    }
+    return hi_s;
+}
+
+static void joint_cubic(const Group *g, int l, int r0, double h, int k, double *ca, double *cb, double *cc) {
+    double d1 = h * (SV(g, r0, 3 + k)[l] - SV(g, r0, 2 + k)[l]);
+    double d23 = h * (SV(g, r0 + 1, 3 + k)[l] - SV(g, r0 + 1, 2 + k)[l] + SV(g, r0 + 2, 3 + k)[l] - SV(g, r0 + 2, 2 + k)[l]);
+    double d4 = h * (SV(g, r0 + 3, 3 + k)[l] - SV(g, r0 + 3, 2 + k)[l]);
+    *ca = d1;
+    *cb = -1.5 * d1 + d23 - 0.5 * d4;
+    *cc = (2.0 / 3.0) * (d1 - d23 + d4);
+}
+
+static double first_crossing(const Group *g, int l, double h, const double *lock, int *joint) {
+    double best = 2.0;
+    for (int k = 0; k < g->nj; k++) {
+        if (lock[k] != 0.0 || PV(g, F_STOPS, k)[l] == 0.0) continue;
+        double p0 = g->q[3 + k][l] - g->q[2 + k][l], ca, cb, cc;
+        joint_cubic(g, l, R_K1Q, h, k, &ca, &cb, &cc);
+        double reach = fabs(ca) + fabs(cb) + fabs(cc);
+        double up = PV(g, F_UP, k)[l], lo = PV(g, F_LO, k)[l];
+        if (p0 + reach < up - PEN_TOL && p0 - reach > lo + PEN_TOL) continue;
+        double r1, r2;
+        monotone_pieces(ca, cb, cc, &r1, &r2);
+        for (int side = 0; side < 2; side++) {
+            double sg = side == 0 ? 1.0 : -1.0, lim = side == 0 ? up : lo;
+            double g0 = sg * (p0 - lim), ga_ = sg * ca, gb_ = sg * cb, gc_ = sg * cc;
+            int at_rest = g0 >= -PEN_TOL && fabs(ga_) <= PEN_TOL;
+            double a = 0.0, va = g0;
+            for (int piece = 0; piece < 3; piece++) {
+                double b = piece == 0 ? r1 : (piece == 1 ? r2 : 1.0);
+                if (b > 1.0) b = 1.0;
+                if (b < a) continue;
+                double vbb = g0 + b * (ga_ + b * (gb_ + b * gc_));
+                if (vbb > va && vbb > PEN_TOL && !(piece == 0 && at_rest && b < 1.0 && vbb <= DIP_TOL)) {
+                    double s = va >= 0.0 ? a : cubic_root_up(g0, ga_, gb_, gc_, a, b);
+                    if (s < best) {
+                        best = s;
+                        *joint = k;
+                    }
+                    break;
+                }
+                a = b;
+                va = vbb;
+                if (b >= 1.0) break;
+            }
+        }
+    }
+    return best;
+}
+
+static double first_release(const Group *g, int l, const double *lock, int *joint) {
+    double best = 2.0;
+    for (int k = 0; k < g->nj; k++) {
+        if (lock[k] == 0.0) continue;
+        double m1 = SV(g, R_MU1, k)[l], m4_ = SV(g, R_MU4, k)[l];
+        if (m4_ < 0.0 && m1 > 0.0) {
+            double sk = m1 / (m1 - m4_);
+            if (sk < best) {
+                best = sk;
+                *joint = k;
+            }
+        }
+    }
+    return best;
+}
+
+static void clip_margins(Group *g, int l, double t, double h, double frac, double *G) {
+    command1(g, l, t + frac * h, g->step[l], g->Vt);
+    for (int k = 0; k < g->nj; k++) G[k] = fabs(g->Vt[k]) - PV(g, F_VMAX, k)[l];
+}
+
+static double first_clip(Group *g, int l, double t, double h, double s_min) {
+    const int nj = g->nj;
+    if (g->kind == K_SCHEDULE) return 2.0;
+    int near = 0;
+    for (int k = 0; k < nj; k++) {
+        double vmax = PV(g, F_VMAX, k)[l];
+        double g1 = fabs(SV(g, R_VS1, k)[l]) - vmax, g2 = fabs(SV(g, R_VS1 + 1, k)[l]) - vmax;
+        double g3 = fabs(SV(g, R_VS1 + 2, k)[l]) - vmax, g4 = fabs(SV(g, R_VS1 + 3, k)[l]) - vmax;
+        double m12 = g2 < g1 ? g2 : g1, m34 = g4 < g3 ? g4 : g3, lo = m34 < m12 ? m34 : m12;
+        double x12 = g2 > g1 ? g2 : g1, x34 = g4 > g3 ? g4 : g3, hi = x34 > x12 ? x34 : x12;
+        double alo = fabs(lo), ahi = fabs(hi);
+        if ((lo <= 0.0 && 0.0 <= hi) || (ahi < alo ? ahi : alo) < CLIP_NEAR * vmax) {
+            near = 1;
+            break;
+        }
+    }
+    if (!near) return 2.0;
+    clip_margins(g, l, t, h, 0.0, g->G);
+    for (int k = 0; k < nj; k++) g->GB[k] = g->G[k];
+    for (int i = 1; i < CLIP_SAMPLES + 1; i++) {
+        double a = (double)(i - 1) / CLIP_SAMPLES, b = (double)i / CLIP_SAMPLES;
+        clip_margins(g, l, t, h, b, g->G);
+        for (int k = 0; k < nj; k++) {
+            g->GA[k] = g->GB[k];
+            g->GB[k] = g->G[k];
+        }
+        double best = 2.0;
+        for (int k = 0; k < nj; k++) {
+            int pos_a = g->GA[k] > 0.0;
+            if (pos_a == (g->GB[k] > 0.0)) continue;
+            double lo_s = a, hi_s = b;
+            for (int it = 0; it < 36; it++) {
+                double sm = 0.5 * (lo_s + hi_s);
+                clip_margins(g, l, t, h, sm, g->G);
+                if ((g->G[k] > 0.0) == pos_a)
+                    lo_s = sm;
+                else
+                    hi_s = sm;
+            }
+            if (s_min < hi_s && hi_s < best) best = hi_s;
+        }
+        if (best <= 1.0) return best;
+    }
+    return 2.0;
+}
+
+static void take_tried(Group *g, int l) {
+    for (int i = 0; i < g->n; i++) {
+        g->q[i][l] = SV(g, R_Q1, i)[l];
+        g->qd[i][l] = SV(g, R_QD1, i)[l];
+    }
+    for (int k = 0; k < g->nj; k++) g->e[k][l] = SV(g, R_E1, k)[l];
+}
+
+static void advance_dense(Group *g, int l, double h, double frac) {
+    double b1, b2, b4;
+    dense_weights(frac, &b1, &b2, &b4);
+    for (int i = 0; i < g->n; i++) {
+        g->q[i][l] += h * (b1 * SV(g, R_K1Q, i)[l] + b2 * (SV(g, R_K1Q + 1, i)[l] + SV(g, R_K1Q + 2, i)[l]) + b4 * SV(g, R_K1Q + 3, i)[l]);
+        g->qd[i][l] += h * (b1 * SV(g, R_K1V, i)[l] + b2 * (SV(g, R_K1V + 1, i)[l] + SV(g, R_K1V + 2, i)[l]) + b4 * SV(g, R_K1V + 3, i)[l]);
+    }
+    for (int k = 0; k < g->nj; k++)
+        g->e[k][l] += h * (b1 * SV(g, R_K1E, k)[l] + b2 * (SV(g, R_K1E + 1, k)[l] + SV(g, R_K1E + 2, k)[l]) + b4 * SV(g, R_K1E + 3, k)[l]);
+}
+
+static void impact(Group *g, int l, int k) {
+    const int n = g->n, nj = g->nj;
+    double *lock = lane_lock(g, l);
+    double phi = g->q[3 + k][l] - g->q[2 + k][l], up = PV(g, F_UP, k)[l], lo = PV(g, F_LO, k)[l];
+    double lim = phi > 0.5 * (up + lo) ? up : lo, d = lim - phi;
+    for (int j = 3 + k; j < n; j++) g->q[j][l] += d;
+    lock[k] = lim == up ? 1.0 : -1.0;
+    for (int j = 0; j < nj; j++) {
+        if (lock[j] != 0.0 || PV(g, F_STOPS, j)[l] == 0.0) continue;
+        double pj = g->q[3 + j][l] - g->q[2 + j][l], lj;
+        if (pj >= PV(g, F_UP, j)[l] - PEN_TOL) {
+            lock[j] = 1.0;
+            lj = PV(g, F_UP, j)[l];
+        } else if (pj <= PV(g, F_LO, j)[l] + PEN_TOL) {
+            lock[j] = -1.0;
+            lj = PV(g, F_LO, j)[l];
+        } else {
+            continue;
+        }
+        double dj = lj - pj;
+        for (int i = 3 + j; i < n; i++) g->q[i][l] += dj;
+    }
+    /* the mass matrix of this lane alone: its pose in every lane of a spare group of vectors */
+    for (int i = 0; i < n; i++) {
+        g->qb[i] = vb(g->q[i][l]);
+        g->qdb[i] = vb(g->qd[i][l]);
+    }
+    kinematics4(g, g->qb, g->qdb, g->Wb);
+    mass_matrix4(g, g->Wb, g->Mb);
+    cholesky4(n, g->Mb);
+    for (int i = 0; i < n; i++) {
+        for (int j = 0; j <= i; j++) g->Ms[i * n + j] = MV(g->Mb, n, i, j)[l];
+        g->x[i] = g->qd[i][l];
+    }
+    lock_joints(g->Ms, lock, g->x, lane_ss(g, l), n, 1, STICK_RATE);
+    for (int i = 0; i < n; i++) g->qd[i][l] = g->x[i];
+}
+
+static void hold_locked(Group *g, int l) {
+    const int n = g->n;
+    const double *lock = lane_lock(g, l);
+    for (int k = 0; k < n - 3; k++) {
+        if (lock[k] == 0.0) continue;
+        double lim = lock[k] > 0.0 ? PV(g, F_UP, k)[l] : PV(g, F_LO, k)[l];
+        double d = lim - (g->q[3 + k][l] - g->q[2 + k][l]);
+        double dv = -(g->qd[3 + k][l] - g->qd[2 + k][l]);
+        for (int j = 3 + k; j < n; j++) {
+            g->q[j][l] += d;
+            g->qd[j][l] += dv;
+        }
+    }
+}
+
+static void project_overshoots(Group *g, int l) {
+    const double *lock = lane_lock(g, l);
+    for (int k = 0; k < g->n - 3; k++) {
+        double p_ = g->q[3 + k][l] - g->q[2 + k][l];
+        if (lock[k] == 0.0 && PV(g, F_STOPS, k)[l] != 0.0 && (p_ > PV(g, F_UP, k)[l] || p_ < PV(g, F_LO, k)[l])) impact(g, l, k);
+    }
+}
+
+/* ---- one physics step of the group (sim/kernel.py _substep with n_ctl = 1, no compliant stop) ---- */
+
+enum { TRY, FORCED };
+
+/* live[l]: lanes still integrating; t_div[l] set (>= 0) for a lane that diverges in this step */
+static void step4(Group *g, const int *live, const int *stops, int max_events, double *t_div) {
+    double t[NL], hl[NL], h1[NL];
+    int ev[NL], mode[NL], pend[NL], ok[NL], any = 0;
+    const double dt = g->dt;
+    for (int l = 0; l < NL; l++) {
+        pend[l] = live[l];
+        any |= pend[l];
+        t[l] = (double)g->step[l] * dt;
+        hl[l] = dt;
+        h1[l] = dt;
+        ev[l] = 0;
+        mode[l] = TRY;
+    }
+    while (any) {
+        v4 tv, hv;
+        for (int l = 0; l < NL; l++) {
+            tv[l] = t[l];
+            hv[l] = mode[l] == FORCED ? h1[l] : hl[l];
+        }
+        rk4_4(g, tv, hv, pend, ok);
+        any = 0;
+        for (int l = 0; l < NL; l++) {
+            if (!pend[l]) continue;
+            double *lock = lane_lock(g, l);
+            int done = 0;
+            if (mode[l] == FORCED) {
+                if (!ok[l]) {
+                    t_div[l] = t[l] + h1[l];
+                    done = 1;
+                } else {
+                    take_tried(g, l);
+                    mode[l] = TRY;
+                    ev[l]++;
+                    t[l] += h1[l];
+                    hl[l] -= h1[l];
+                    done = hl[l] <= 1e-12 * dt;
+                }
+            } else if (!ok[l]) {
+                t_div[l] = t[l] + hl[l];
+                done = 1;
+            } else {
+                double s_hit = 2.0, s_rel = 2.0, s_min = 1e-9 / hl[l];
+                int khit = 0, krel = 0;
+                if (stops[l]) {
+                    s_hit = first_crossing(g, l, hl[l], lock, &khit);
+                    s_rel = first_release(g, l, lock, &krel);
+                }
+                double s_kink = 2.0, s_clip = first_clip(g, l, t[l], hl[l], s_min);
+                if (s_clip < s_kink) s_kink = s_clip;
+                if (s_kink < s_hit && s_kink < s_rel && s_kink <= 1.0 && ev[l] < max_events) {
+                    h1[l] = s_kink * hl[l];
+                    mode[l] = FORCED;
+                } else if (s_rel < s_hit && s_rel <= 1.0 && ev[l] < max_events) {
+                    double hh = s_rel * hl[l];
+                    advance_dense(g, l, hl[l], s_rel);
+                    lock[krel] = 0.0;
+                    ev[l]++;
+                    t[l] += hh;
+                    hl[l] -= hh;
+                    done = hl[l] <= 1e-12 * dt;
+                } else if (s_hit <= 1.0 && ev[l] < max_events) {
+                    double hh = s_hit * hl[l];
+                    advance_dense(g, l, hl[l], s_hit);
+                    impact(g, l, khit);
+                    ev[l]++;
+                    t[l] += hh;
+                    hl[l] -= hh;
+                    done = hl[l] <= 1e-12 * dt;
+                } else {
+                    take_tried(g, l);
+                    if (s_hit <= 1.0) project_overshoots(g, l);
+                    done = 1;
+                }
+            }
+            if (done)
+                pend[l] = 0;
+            else
+                any = 1;
+        }
+    }
+}
+
+/* ---- the rollouts (sim/kernel.py _rollout_b, rollout_batch) ---- */
+
+typedef struct {
+    int B, N, nrow, kind, row_len, full;
+    long spc, n_rec, steps_per_rec, T, nz;
+    double dt;
+    const int *fi;  /* the packed-table row of each field F_* */
+    const double *models, *rows;
+    double *q, *qd, *energy, *lock, *maxphi, *t_div;
+    int64_t *step;
+    uint8_t *diverged;
+    double *rq, *renergy, *rqd, *rcmd, *rv, *ri, *rtau;
+} Batch;
+
+static void record1(const Batch *bt, Group *g, int l, long b, long r) {
+    const int n = g->n, nj = g->nj;
+    for (int i = 0; i < n; i++) bt->rq[(b * bt->T + r) * n + i] = g->q[i][l];
+    for (int k = 0; k < nj; k++) bt->renergy[(b * bt->T + r) * nj + k] = g->e[k][l];
+    if (!bt->full) return;
+    for (int i = 0; i < n; i++) bt->rqd[(b * bt->T + r) * n + i] = g->qd[i][l];
+    double V[64];
+    command1(g, l, (double)g->step[l] * g->dt, g->step[l], V);
+    for (int k = 0; k < nj; k++) {
+        long o = (b * bt->T + r) * nj + k;
+        double phi = g->q[3 + k][l] - g->q[2 + k][l], phid = g->qd[3 + k][l] - g->qd[2 + k][l];
+        double vmax = PV(g, F_VMAX, k)[l], vk = V[k];
+        if (vk > vmax)
+            vk = vmax;
+        else if (vk < -vmax)
+            vk = -vmax;
+        double K = PV(g, F_K0, k)[l] + PV(g, F_K2, k)[l] * phi * phi;
+        double I = (vk - PV(g, F_EMF, k)[l] * phid * K) * PV(g, F_INVR, k)[l];
+        bt->rcmd[o] = V[k];
+        bt->rv[o] = vk;
+        bt->ri[o] = I;
+        bt->rtau[o] = K * I;
+    }
+}
+
+static void *alloc(size_t bytes) {
+    void *p = NULL;
+    if (posix_memalign(&p, 32, bytes ? bytes : 32)) return NULL;
+    memset(p, 0, bytes ? bytes : 32);
+    return p;
+}
+
+static int run_group(const Batch *bt, long b0, int nl) {
+    Group g;
+    memset(&g, 0, sizeof g);
+    const int N = bt->N, n = N + 2, nj = N - 1;
+    g.N = N;
+    g.n = n;
+    g.nj = nj;
+    g.kind = bt->kind;
+    g.row_len = bt->row_len;
+    g.spc = bt->spc;
+    g.dt = bt->dt;
+    size_t v = sizeof(v4), ssz = (size_t)(3 * nj + 4) * n;
+    g.P = alloc(v * NF * N);
+    g.W = alloc(v * NW * n);
+    g.M = alloc(v * n * n);
+    g.S = alloc(v * NS * n);
+    g.q = alloc(v * n);
+    g.qd = alloc(v * n);
+    g.e = alloc(v * nj);
+    g.qb = alloc(v * n);
+    g.qdb = alloc(v * n);
+    g.Wb = alloc(v * NW * n);
+    g.Mb = alloc(v * n * n);
+    g.lock = alloc(sizeof(double) * NL * nj);
+    g.SS = alloc(sizeof(double) * NL * ssz);
+    g.Ms = alloc(sizeof(double) * n * n);
+    g.x = alloc(sizeof(double) * n);
+    g.Vt = alloc(sizeof(double) * nj);
+    g.G = alloc(sizeof(double) * nj);
+    g.GA = alloc(sizeof(double) * nj);
+    g.GB = alloc(sizeof(double) * nj);
+    int fail = !(g.P && g.W && g.M && g.S && g.q && g.qd && g.e && g.qb && g.qdb && g.Wb && g.Mb && g.lock && g.SS && g.Ms &&
+                 g.x && g.Vt && g.G && g.GA && g.GB);
+    if (!fail) {
+        int live[NL], stops[NL];
+        double t_div[NL], maxphi[NL][64];
+        long bl[NL];
+        /* lanes past the group's rollouts copy its first one: valid numbers, never written back */
+        for (int l = 0; l < NL; l++) {
+            long b = b0 + (l < nl ? l : 0);
+            bl[l] = b;
+            const double *P = bt->models + b * bt->nrow * N;
+            for (int f = 0; f < NF; f++)
+                for (int i = 0; i < N; i++) PV(&g, f, i)[l] = P[bt->fi[f] * N + i];
+            for (int i = 0; i < n; i++) {
+                g.q[i][l] = bt->q[b * n + i];
+                g.qd[i][l] = bt->qd[b * n + i];
+            }
+            for (int k = 0; k < nj; k++) {
+                g.e[k][l] = bt->energy[b * nj + k];
+                g.lock[l * nj + k] = bt->lock[b * nj + k];
+                maxphi[l][k] = bt->maxphi[b * nj + k];
+            }
+            g.row[l] = bt->rows + b * bt->row_len;
+            g.step[l] = bt->step[b];
+            t_div[l] = bt->diverged[b] ? bt->t_div[b] : -1.0;
+            live[l] = l < nl && t_div[l] < 0.0;
+            stops[l] = 0;
+            for (int k = 0; k < nj; k++) stops[l] |= PV(&g, F_STOPS, k)[l] != 0.0;
+        }
+        int max_events = MAX_EVENTS_PER_JOINT * nj + 2 * nj;
+        for (long r = 0; r < bt->n_rec + 1; r++) {
+            if (r > 0) {
+                for (long s = 0; s < bt->steps_per_rec; s++) {
+                    int any = 0;
+                    for (int l = 0; l < NL; l++) any |= live[l];
+                    if (!any) break;
+                    step4(&g, live, stops, max_events, t_div);
+                    for (int l = 0; l < NL; l++) {
+                        if (!live[l]) continue;
+                        if (t_div[l] >= 0.0) {
+                            live[l] = 0;
+                            continue;
+                        }
+                        if (stops[l]) hold_locked(&g, l);
+                        for (int k = 0; k < nj; k++) {
+                            double p_ = fabs(g.q[3 + k][l] - g.q[2 + k][l]);
+                            if (p_ > maxphi[l][k]) maxphi[l][k] = p_;
+                        }
+                        g.step[l]++;
+                    }
+                }
+            }
+            for (int l = 0; l < nl; l++) record1(bt, &g, l, bl[l], r);
+        }
+        for (int l = 0; l < nl; l++) {
+            long b = bl[l];
+            for (int i = 0; i < n; i++) {
+                bt->q[b * n + i] = g.q[i][l];
+                bt->qd[b * n + i] = g.qd[i][l];
+            }
+            for (int k = 0; k < nj; k++) {
+                bt->energy[b * nj + k] = g.e[k][l];
+                bt->lock[b * nj + k] = g.lock[l * nj + k];
+                bt->maxphi[b * nj + k] = maxphi[l][k];
+            }
+            bt->step[b] = g.step[l];
+            if (t_div[l] >= 0.0) {
+                bt->diverged[b] = 1;
+                bt->t_div[b] = t_div[l];
+            }
+        }
+    }
+    void *ps[] = {g.P, g.W, g.M, g.S, g.q, g.qd, g.e, g.qb, g.qdb, g.Wb, g.Mb, g.lock, g.SS, g.Ms, g.x, g.Vt, g.G, g.GA, g.GB};
+    for (size_t i = 0; i < sizeof ps / sizeof ps[0]; i++) free(ps[i]);
+    return fail;
+}
+
+/* The entry point (mubot.sim.lanes.rollout_batch): every rollout of the batch, in groups of four
+   consecutive rollouts; returns 0, or 1 when memory ran out (nothing of that group written). */
+int mubot_lanes_rollouts(const int *fi, int B, int N, int nrow, const double *models, int kind, const double *rows, int row_len,
+                         long spc, double dt, long n_rec, long steps_per_rec, double *q, double *qd, double *energy, double *lock,
+                         double *maxphi, int64_t *step, uint8_t *diverged, double *t_div, long T, double *rq, double *renergy, int full,
+                         double *rqd, double *rcmd, double *rv, double *ri, double *rtau) {
+    if (N - 1 > 64 || N < 2) return 2;
+    Batch bt = {B, N, nrow, kind, row_len, full, spc, n_rec, steps_per_rec, T, 0, dt, fi, models, rows, q, qd, energy, lock,
+                maxphi, t_div, step, diverged, rq, renergy, rqd, rcmd, rv, ri, rtau};
+    for (long b0 = 0; b0 < B; b0 += NL) {
+        int nl = B - b0 < NL ? (int)(B - b0) : NL;
+        if (run_group(&bt, b0, nl)) return 1;
+    }
+    return 0;
+}
+
+/* NL, for the caller's split of a batch into whole groups */
+int mubot_lanes_width(void) { return NL; }

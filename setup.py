@@ -1,4 +1,5 @@
-"""``pip install .`` builds the package with its Numba kernels compiled (mubot.cpg.precompile):
+"""``pip install .`` builds the package with its kernels compiled (mubot.cpg.precompile: Numba's, and
+the C lane kernel sim/lanes.c with the cc on the machine):
 their machine code ships in the wheel beside the sources, so the first command after the install
 loads it instead of compiling for ~40 s. The compile runs in the environment being installed
 into when it already has Numba (the version that will load the cache), else in the build

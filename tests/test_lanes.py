@@ -117,3 +117,20 @@ def test_the_lane_kernel_serves_stateless_kinds_without_compliant_stops_only(mon
     monkeypatch.setenv("MUBOT_KERNEL", "simd")
     with pytest.raises(ConfigError, match="MUBOT_KERNEL: expected one of auto, numba, lanes; got 'simd'"):
         lanes.available()
+
+
+def test_without_a_compiler_the_numba_kernel_runs_everything(monkeypatch, tmp_path):
+    ctrl = sine(np.full(3, 10.0), np.array([1.0, 2.0, 3.0]), 0.8)
+    want = simulate("mubot-5", ctrl, SimConfig(duration=1.0), record="minimal")
+    monkeypatch.setattr(lanes, "_candidates", lambda: [tmp_path / "lanes-x.so"])
+    monkeypatch.setattr(lanes, "_lib", None)
+    monkeypatch.setattr(lanes, "_tried", False)
+    monkeypatch.setenv("CC", str(tmp_path / "no-such-cc"))
+    with pytest.raises(RuntimeError, match="no-such-cc"):
+        lanes.build(tmp_path / "lanes-x.so")
+    assert not lanes.available() and list(tmp_path.iterdir()) == []  # nothing half-written left
+    got = simulate("mubot-5", ctrl, SimConfig(duration=1.0), record="minimal")
+    np.testing.assert_array_equal(got.q, want.q)
+    monkeypatch.setenv("MUBOT_KERNEL", "lanes")
+    with pytest.raises(ConfigError, match="MUBOT_KERNEL=lanes: the lane kernel could not be built"):
+        simulate("mubot-5", ctrl, SimConfig(duration=1.0), record="minimal")

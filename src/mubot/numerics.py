@@ -20,7 +20,7 @@ from pathlib import Path
 import numba as nb
 
 __all__ = ["FASTMATH", "KERNEL_MODULES", "jit", "rk4_dense_weights", "monotone_pieces", "first_sign_change", "cholesky",
-           "cholesky_solve", "cholesky_back"]
+           "cholesky_solve", "cholesky_back", "sincos", "SINCOS_MAX"]
 
 FASTMATH = False
 #: the modules with compiled code (relative to the package): Numba's disk cache is keyed on
@@ -182,3 +182,50 @@ def cholesky_back(M, x):  # pragma: no cover - compiled
         for k in range(i + 1, n):
             acc -= M[k, i] * x[k]
         x[i] = acc * M[i, i]
+
+
+#: |x| (rad) up to which :func:`sincos` reduces by Cody–Waite (k π/2 exact for |k| < 2²⁰);
+#: beyond, and for inf and NaN, it returns the C library's sin and cos
+SINCOS_MAX = 1.0e5
+_INVPIO2 = 6.36619772367581382433e-01  # 2/π
+_PIO2_1 = 1.57079632673412561417e+00  # the first 33 bits of π/2
+_PIO2_2 = 6.07710050630396597660e-11  # the next 33 bits
+_PIO2_2T = 2.02226624879595063154e-21  # π/2 − _PIO2_1 − _PIO2_2
+_S1, _S2, _S3 = -1.66666666666666324348e-01, 8.33333333332248946124e-03, -1.98412698298579493134e-04
+_S4, _S5, _S6 = 2.75573137070700676789e-06, -2.50507602534068634195e-08, 1.58969099521155010221e-10
+_C1, _C2, _C3 = 4.16666666666666019037e-02, -1.38888888888741095749e-03, 2.48015872894767294178e-05
+_C4, _C5, _C6 = -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.13596475577881948265e-11
+
+
+@jit(inline=True)
+def sincos(x):  # pragma: no cover - compiled
+    """(sin x, cos x), within about 1 ulp: fdlibm's reduction by π/2 (medium range, two iterations) and its
+    kernels on [−π/4, π/4] (FreeBSD msun k_sin.c, k_cos.c). The same operations as the C lane
+    kernel's vector version (``sim/lanes.c`` vsincos), so the two agree to the bit; the C
+    library's sin and cos have no vector form that does (and cost ~3× this per lane)."""
+    if not (abs(x) <= SINCOS_MAX):
+        return math.sin(x), math.cos(x)
+    fn = float(math.floor(x * _INVPIO2 + 0.5))
+    t = x - fn * _PIO2_1  # exact
+    w = fn * _PIO2_2
+    r = t - w
+    w = fn * _PIO2_2T - ((t - r) - w)  # fdlibm's second iteration, always: y good to ~118 bits
+    y = r - w
+    yy = (r - y) - w
+    z = y * y
+    v = z * y
+    p = _S2 + z * (_S3 + z * (_S4 + z * (_S5 + z * _S6)))
+    sn = y - ((z * (0.5 * yy - v * p) - yy) - v * _S1)
+    ww = z * z
+    c = z * (_C1 + z * (_C2 + z * _C3)) + ww * ww * (_C4 + z * (_C5 + z * _C6))
+    hz = 0.5 * z
+    one_hz = 1.0 - hz
+    cs = one_hz + (((1.0 - one_hz) - hz) + (z * c - y * yy))
+    nq = fn - 4.0 * float(math.floor(fn * 0.25))
+    if nq == 0.0:
+        return sn, cs
+    if nq == 1.0:
+        return cs, -sn
+    if nq == 2.0:
+        return -sn, -cs
+    return -cs, sn

@@ -17,6 +17,7 @@ from ..errors import ConfigError, DivergenceError
 from ..physics.fluid import Fluid
 from ..robot import Robot, load_robot
 from ..sim import Recording, SimConfig, simulate
+from ..sim import lanes
 from ..sim.rollout import in_chunks
 from ..sim.controllers import ControllerBatch, matsuoka, schedule
 from .network import MatsuokaNetwork, ModularNetwork, OriginalNetwork, compile_networks
@@ -76,10 +77,13 @@ def integrate(networks: Network | list[Network], duration: float, dt: float = 1e
     out_z = np.zeros((len(gen), T, z0.shape[1]))
     out_v = np.zeros((len(gen), T, gen[0].n_outputs))
 
-    def chunk(s: slice) -> None:
-        matsuoka.integrate_network(rows[s], z0[s], dt, cfg.n_records, cfg.steps_per_record, out_z[s], out_v[s])
+    # the lane kernel where it is built (its numbers to the bit), else Numba
+    run, align = (lanes.integrate_network, lanes.WIDTH) if lanes.available() else (matsuoka.integrate_network, 1)
 
-    in_chunks(len(gen), None, chunk)  # each network alone: the same numbers whatever the split
+    def chunk(s: slice) -> None:
+        run(rows[s], z0[s], dt, cfg.n_records, cfg.steps_per_record, out_z[s], out_v[s])
+
+    in_chunks(len(gen), None, chunk, align)  # each network alone: the same numbers whatever the split
     if not np.all(np.isfinite(out_z)):
         raise DivergenceError("cpg: the network diverged (non-finite state); check τ and the weights")
     modules = {n.modules for n in nets if isinstance(n, ModularNetwork)}

@@ -19,7 +19,7 @@ import math
 
 import numpy as np
 
-from ..numerics import cholesky, cholesky_solve, jit
+from ..numerics import cholesky, cholesky_solve, jit, sincos
 from .model import row
 
 __all__ = ["accel", "coil", "passive_torque", "kinematics", "mass_matrix", "scratch", "NW"]
@@ -54,8 +54,7 @@ def kinematics(P, q, qd, W):  # pragma: no cover - compiled
     by = 0.0
     for i in range(N):
         om = qd[2 + i]
-        ci = math.cos(q[2 + i])
-        si = math.sin(q[2 + i])
+        si, ci = sincos(q[2 + i])
         W[W_C, i] = ci
         W[W_S, i] = si
         ui = ci * pdx + si * pdy

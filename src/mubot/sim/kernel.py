@@ -545,7 +545,9 @@ def _substep(P, kind, row, steps_per_cmd, t, h, step, max_events, stops, complia
 def _step(P, kind, row, steps_per_cmd, dt, step, max_events, stops, compliant, n_sub, n_ctl, q, qd, z, e, lock, S, Wk, M, SS):  # pragma: no cover
     """One physics step of ``dt`` from step ``step``; returns the time of divergence, or −1.
     The step is taken as ``n_ctl`` equal parts (:func:`controller_substeps`), or ``n_sub`` while
-    a compliant stop is within reach if more (:func:`compliant_substeps`)."""
+    a compliant stop is within reach if more (:func:`compliant_substeps`). After each part the
+    joints on their stops lose their round-off drift (:func:`_hold_locked`), so a step of dt in
+    two parts is the same arithmetic as two steps of dt/2."""
     t = step * dt
     parts = n_ctl
     if n_sub > parts and _near_compliant(P, q, qd, dt):
@@ -557,8 +559,13 @@ def _step(P, kind, row, steps_per_cmd, dt, step, max_events, stops, compliant, n
                              lock, S, Wk, M, SS)
             if t_div >= 0.0:
                 return t_div
+            if stops:
+                _hold_locked(P, q, qd, lock)
         return -1.0
-    return _substep(P, kind, row, steps_per_cmd, t, dt, step, max_events, stops, compliant, q, qd, z, e, lock, S, Wk, M, SS)
+    t_div = _substep(P, kind, row, steps_per_cmd, t, dt, step, max_events, stops, compliant, q, qd, z, e, lock, S, Wk, M, SS)
+    if t_div < 0.0 and stops:
+        _hold_locked(P, q, qd, lock)
+    return t_div
 
 
 @jit(inline=True)
@@ -693,8 +700,6 @@ def _rollout_b(b, models, kind, rows, steps_per_cmd, dt, n_rec, steps_per_rec, s
                 t_div = _step(P, kind, row, steps_per_cmd, dt, step, max_events, stops, compliant, n_sub, n_ctl, q, qd, z, e, lock, S, Wk, M, SS)
                 if t_div >= 0.0:
                     break
-                if stops:
-                    _hold_locked(P, q, qd, lock)
                 for k in range(nj):
                     p_ = abs(q[3 + k] - q[2 + k])
                     if p_ > maxphi[k]:

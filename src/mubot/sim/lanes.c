@@ -7,13 +7,14 @@
    batch split or the thread count (tests/test_lanes.py).
 
    A group of four rollouts steps together. The right-hand side (kinematics, mass matrix, fluid
-   wrenches, coils, Cholesky factor and solve) runs on vectors of four doubles (GCC vector types:
-   AVX2 where the CPU has it); sin and cos are the C library's, lane by lane (a vector libm would
-   round differently). What is per rollout stays scalar on its lane: the joints held on their
-   stops (the constraint solves of physics/stops.py), the event searches, impacts and the motion
-   to an event on the step's continuous extension. A lane with an event inside a step goes on with
-   the rest of its step in the next pass of the group's RK4 (its own time and step length, the
-   others' results discarded): masked, per-lane event handling.
+   wrenches, coils, Cholesky factor and solve), sin and cos (numerics.sincos's polynomials: the C
+   library's have no vector form with the same rounding) and the joints held on their stops at
+   RK4's later stages run on vectors of four doubles (GCC vector types: AVX2 where the CPU has
+   it). What is per rollout stays scalar on its lane: the stops' complementarity problem at the
+   first stage, the event searches, impacts and the motion to an event on the step's continuous
+   extension. A lane with an event inside a step goes on with the rest of its step in the next
+   pass of the group's RK4 (its own time and step length, the others' results discarded):
+   masked, per-lane event handling.
 
    Not here (the Numba kernel runs them): controllers with a state (matsuoka) and compliant stops
    (their sub-stepping differs per rollout). */
@@ -23,6 +24,9 @@
 #include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
+#ifdef __AVX__
+#include <immintrin.h>
+#endif
 
 #define NL 4
 typedef double v4 __attribute__((vector_size(32), aligned(32)));
@@ -32,9 +36,68 @@ static inline v4 vsel(m4 c, v4 a, v4 b) { return (v4)(((m4)a & c) | ((m4)b & ~c)
 static inline v4 vb(double x) { return (v4){x, x, x, x}; }
 static inline v4 vabs(v4 x) { return (v4)((m4)x & (m4){INT64_MAX, INT64_MAX, INT64_MAX, INT64_MAX}); }
 static inline v4 vsqrt(v4 x) {
+#ifdef __AVX__
+    return (v4)_mm256_sqrt_pd((__m256d)x);
+#else
     v4 r;
     for (int l = 0; l < NL; l++) r[l] = sqrt(x[l]);
     return r;
+#endif
+}
+
+/* (sin x, cos x) in four lanes, numerics.sincos's operations (fdlibm's reduction by π/2 in two
+   iterations, its kernels on [−π/4, π/4]): within about 1 ulp, and the Numba kernels' numbers to
+   the bit. Past SINCOS_MAX, inf and NaN: the C library's, as there. */
+#define SINCOS_MAX 1.0e5
+static inline void vsincos(v4 x, v4 *so, v4 *co) {
+    const double INVPIO2 = 6.36619772367581382433e-01, PIO2_1 = 1.57079632673412561417e+00,
+                 PIO2_2 = 6.07710050630396597660e-11, PIO2_2T = 2.02226624879595063154e-21;
+    const double S1 = -1.66666666666666324348e-01, S2 = 8.33333333332248946124e-03, S3 = -1.98412698298579493134e-04,
+                 S4 = 2.75573137070700676789e-06, S5 = -2.50507602534068634195e-08, S6 = 1.58969099521155010221e-10;
+    const double C1 = 4.16666666666666019037e-02, C2 = -1.38888888888741095749e-03, C3 = 2.48015872894767294178e-05,
+                 C4 = -2.75573143513906633035e-07, C5 = 2.08757232129817482790e-09, C6 = -1.13596475577881948265e-11;
+    v4 fn, nq, a = x * INVPIO2 + 0.5;
+#ifdef __AVX__
+    fn = (v4)_mm256_floor_pd((__m256d)a);
+#else
+    for (int l = 0; l < NL; l++) fn[l] = floor(a[l]);
+#endif
+    v4 t = x - fn * PIO2_1;
+    v4 w = fn * PIO2_2;
+    v4 r = t - w;
+    w = fn * PIO2_2T - ((t - r) - w);
+    v4 y = r - w;
+    v4 yy = (r - y) - w;
+    v4 z = y * y, v = z * y;
+    v4 p = S2 + z * (S3 + z * (S4 + z * (S5 + z * S6)));
+    v4 sn = y - ((z * (0.5 * yy - v * p) - yy) - v * S1);
+    v4 ww = z * z;
+    v4 c = z * (C1 + z * (C2 + z * C3)) + ww * ww * (C4 + z * (C5 + z * C6));
+    v4 hz = 0.5 * z, one_hz = 1.0 - hz;
+    v4 cs = one_hz + (((1.0 - one_hz) - hz) + (z * c - y * yy));
+    v4 f4 = fn * 0.25;
+#ifdef __AVX__
+    nq = (v4)_mm256_floor_pd((__m256d)f4);
+#else
+    for (int l = 0; l < NL; l++) nq[l] = floor(f4[l]);
+#endif
+    nq = fn - 4.0 * nq;
+    m4 q1 = nq == 1.0, q2 = nq == 2.0, q3 = nq == 3.0;
+    v4 s_ = vsel(q1, cs, vsel(q2, -sn, vsel(q3, -cs, sn)));
+    v4 c_ = vsel(q1, -sn, vsel(q2, -cs, vsel(q3, sn, cs)));
+    for (int l = 0; l < NL; l++)
+        if (!(fabs(x[l]) <= SINCOS_MAX)) {
+            s_[l] = sin(x[l]);
+            c_[l] = cos(x[l]);
+        }
+    *so = s_;
+    *co = c_;
+}
+
+static double sin1(double x) {
+    v4 s, c;
+    vsincos(vb(x), &s, &c);
+    return s[0];
 }
 
 /* controller kinds (mubot.sim.controllers) */
@@ -74,6 +137,7 @@ typedef struct {
     v4 *S;  /* [NS][n] */
     v4 *q, *qd, *e;  /* [n], [n], [nj] */
     v4 *qb, *qdb, *Wb, *Mb;  /* one lane broadcast: impacts */
+    v4 *Y, *Lg, *yg, *ysum;  /* hold_locked4: [nj][n], [nj][nj], [nj], [n] */
     double *lock;  /* [NL][nj] */
     double *SS;    /* [NL][(3 nj + 4) n] */
     double *Ms;    /* [n][n]: one lane's factor */
@@ -94,14 +158,9 @@ typedef struct {
 static void kinematics4(const Group *g, const v4 *q, const v4 *qd, v4 *W) {
     const int N = g->N, n = g->n;
     v4 pdx = qd[0], pdy = qd[1], bx = vb(0.0), by = vb(0.0);
+    for (int i = 0; i < N; i++) vsincos(q[2 + i], &WV(W, n, W_S, i), &WV(W, n, W_C, i)); /* independent: overlapped */
     for (int i = 0; i < N; i++) {
-        v4 om = qd[2 + i], ci, si;
-        for (int l = 0; l < NL; l++) {
-            ci[l] = cos(q[2 + i][l]);
-            si[l] = sin(q[2 + i][l]);
-        }
-        WV(W, n, W_C, i) = ci;
-        WV(W, n, W_S, i) = si;
+        v4 om = qd[2 + i], ci = WV(W, n, W_C, i), si = WV(W, n, W_S, i);
         v4 ui = ci * pdx + si * pdy;
         v4 vi = -si * pdx + ci * pdy;
         WV(W, n, W_U, i) = ui;
@@ -235,6 +294,7 @@ static void accel4(const Group *g, const v4 *q, const v4 *qd, const v4 *V, v4 *q
     v4 *W = g->W, *M = g->M;
     kinematics4(g, q, qd, W);
     mass_matrix4(g, W, M);
+    cholesky4(n, M); /* here: its chain of sqrt and divisions overlaps the fluid wrenches */
     segment_wrenches4(g, qd, W);
     v4 fx = vb(0.0), fy = vb(0.0);
     for (int i = N - 1; i >= 0; i--) {
@@ -265,7 +325,6 @@ static void accel4(const Group *g, const v4 *q, const v4 *qd, const v4 *V, v4 *q
         WV(W, n, W_Q, 3 + k) += t;
         WV(W, n, W_Q, 2 + k) -= t;
     }
-    cholesky4(n, M);
     cholesky_solve4(n, M, &WV(W, n, W_Q, 0), qdd);
 }
 
@@ -482,7 +541,7 @@ static void command1(const Group *g, int l, double t, long step, double *V) {
         if (k > n_cmd - 1) k = n_cmd - 1;
         for (int j = 0; j < g->nj; j++) V[j] = row[k * g->nj + j];
     } else {
-        for (int j = 0; j < g->nj; j++) V[j] = row[0] * sin(2.0 * M_PI * row[1] * t - (double)j * row[2]);
+        for (int j = 0; j < g->nj; j++) V[j] = row[0] * sin1(2.0 * M_PI * row[1] * t - (double)j * row[2]);
     }
 }
 
@@ -491,16 +550,104 @@ static void command1(const Group *g, int l, double t, long step, double *V) {
 static inline double *lane_lock(Group *g, int l) { return g->lock + l * g->nj; }
 static inline double *lane_ss(Group *g, int l) { return g->SS + (size_t)l * (3 * g->nj + 4) * g->n; }
 
+/* Stages 2..4 (no release, physics/stops.py _hold_locked_equality): every locked joint held,
+   D_L M⁻¹ D_Lᵀ λ = −D_L v, in all lanes at once. A lane's free joints enter the system as identity
+   rows and columns whose λ is an exact zero, so its locked rows see the operations of the compact
+   system, in its order, plus exact zeros: the same numbers. λ goes to each lane's SS_LAM, as there. */
+static void hold_locked4(Group *g, v4 *v, const int *live) {
+    const int n = g->n, nj = g->nj;
+    m4 lk[64], anyl = {0, 0, 0, 0};
+    int used[64], any = 0;
+    for (int k = 0; k < nj; k++) {
+        used[k] = 0;
+        for (int l = 0; l < NL; l++) {
+            lk[k][l] = live[l] && lane_lock(g, l)[k] != 0.0 ? -1 : 0;
+            used[k] |= lk[k][l] != 0;
+        }
+        anyl |= lk[k];
+        any |= used[k];
+    }
+    if (!any) return;
+    v4 *Y = g->Y, *L = g->Lg, *y = g->yg;
+    const v4 *M = g->M;
+    for (int k = 0; k < nj; k++) { /* Y_k = L⁻¹ D_kᵀ */
+        if (!used[k]) continue;
+        v4 *yk = Y + k * n;
+        for (int i = 0; i < 2 + k; i++) yk[i] = vb(0.0);
+        for (int i = 2 + k; i < n; i++) {
+            v4 acc = vb(i == 2 + k ? -1.0 : (i == 3 + k ? 1.0 : 0.0));
+            for (int j = 2 + k; j < i; j++) acc -= MV(M, n, i, j) * yk[j];
+            yk[i] = acc * MV(M, n, i, i);
+        }
+    }
+    for (int a = 0; a < nj; a++) { /* the Gram matrix's Cholesky factor, lower part */
+        for (int b = 0; b < a + 1; b++) {
+            v4 acc = vb(0.0);
+            m4 both = lk[a] & lk[b];
+            if (used[a] && used[b]) {
+                const v4 *ya = Y + a * n, *yb = Y + b * n;
+                for (int i = 2 + (a > b ? a : b); i < n; i++) acc += ya[i] * yb[i];
+            }
+            acc = vsel(both, acc, vb(a == b ? 1.0 : 0.0));
+            for (int c = 0; c < b; c++) acc -= L[a * nj + c] * L[b * nj + c];
+            L[a * nj + b] = a == b ? vsqrt(acc) : acc / L[b * nj + b];
+        }
+    }
+    for (int a = 0; a < nj; a++) { /* forward */
+        v4 acc = vsel(lk[a], -(v[3 + a] - v[2 + a]), vb(0.0));
+        for (int c = 0; c < a; c++) acc -= L[a * nj + c] * y[c];
+        y[a] = acc / L[a * nj + a];
+    }
+    for (int a = nj - 1; a >= 0; a--) { /* backward: λ */
+        v4 acc = y[a];
+        for (int c = a + 1; c < nj; c++) acc -= L[c * nj + a] * y[c];
+        y[a] = acc / L[a * nj + a];
+    }
+    v4 *ys = g->ysum; /* v += L⁻ᵀ Σ_k λ_k Y_k */
+    for (int i = 0; i < n; i++) ys[i] = vb(0.0);
+    for (int k = 0; k < nj; k++) {
+        if (!used[k]) continue;
+        const v4 *yk = Y + k * n;
+        for (int i = 2 + k; i < n; i++) ys[i] = vsel(lk[k], ys[i] + y[k] * yk[i], ys[i]);
+    }
+    for (int i = n - 1; i >= 0; i--) {
+        v4 acc = ys[i];
+        for (int k = i + 1; k < n; k++) acc -= MV(M, n, k, i) * ys[k];
+        ys[i] = acc * MV(M, n, i, i);
+    }
+    for (int i = 0; i < n; i++) v[i] = vsel(anyl, v[i] + ys[i], v[i]);
+    for (int l = 0; l < NL; l++) {
+        if (!anyl[l]) continue;
+        double *SS = lane_ss(g, l);
+        for (int k = 0; k < nj; k++) SSV(SS, n, SS_LAM, k) = lk[k][l] ? y[k][l] : 0.0;
+    }
+}
+
 static void deriv4(Group *g, const v4 *t, const v4 *q, const v4 *qd, int r, const int *live) {
     const int n = g->n, nj = g->nj;
     v4 *V = &SV(g, R_VS1 + r, 0), *cur = &SV(g, R_CUR, 0), *qdd = &SV(g, R_K1V + r, 0);
-    double Vl[64];
-    for (int l = 0; l < NL; l++) {
-        command1(g, l, t[0][l], g->step[l], Vl);
-        for (int k = 0; k < nj; k++) V[k][l] = Vl[k];
+    if (g->kind == K_SINE) { /* sine.command, the four lanes at once */
+        v4 amp, f, dphi;
+        for (int l = 0; l < NL; l++) {
+            amp[l] = g->row[l][0];
+            f[l] = g->row[l][1];
+            dphi[l] = g->row[l][2];
+        }
+        for (int j = 0; j < nj; j++) {
+            v4 s, c;
+            vsincos(2.0 * M_PI * f * t[0] - (double)j * dphi, &s, &c);
+            V[j] = amp * s;
+        }
+    } else {
+        double Vl[64];
+        for (int l = 0; l < NL; l++) {
+            command1(g, l, t[0][l], g->step[l], Vl);
+            for (int k = 0; k < nj; k++) V[k][l] = Vl[k];
+        }
     }
     accel4(g, q, qd, V, qdd, cur);
-    for (int l = 0; l < NL; l++) {
+    if (r > 0) hold_locked4(g, qdd, live);
+    for (int l = 0; l < NL && r == 0; l++) {
         if (!live[l]) continue;
         double *lock = lane_lock(g, l);
         int any = 0;
@@ -950,6 +1097,10 @@ static int run_group(const Batch *bt, long b0, int nl) {
     g.qdb = alloc(v * n);
     g.Wb = alloc(v * NW * n);
     g.Mb = alloc(v * n * n);
+    g.Y = alloc(v * nj * n);
+    g.Lg = alloc(v * nj * nj);
+    g.yg = alloc(v * nj);
+    g.ysum = alloc(v * n);
     g.lock = alloc(sizeof(double) * NL * nj);
     g.SS = alloc(sizeof(double) * NL * ssz);
     g.Ms = alloc(sizeof(double) * n * n);
@@ -958,7 +1109,7 @@ static int run_group(const Batch *bt, long b0, int nl) {
     g.G = alloc(sizeof(double) * nj);
     g.GA = alloc(sizeof(double) * nj);
     g.GB = alloc(sizeof(double) * nj);
-    int fail = !(g.P && g.W && g.M && g.S && g.q && g.qd && g.e && g.qb && g.qdb && g.Wb && g.Mb && g.lock && g.SS && g.Ms &&
+    int fail = !(g.P && g.W && g.M && g.S && g.q && g.qd && g.e && g.qb && g.qdb && g.Wb && g.Mb && g.Y && g.Lg && g.yg && g.ysum && g.lock && g.SS && g.Ms &&
                  g.x && g.Vt && g.G && g.GA && g.GB);
     if (!fail) {
         int live[NL], stops[NL];
@@ -1030,7 +1181,7 @@ static int run_group(const Batch *bt, long b0, int nl) {
             }
         }
     }
-    void *ps[] = {g.P, g.W, g.M, g.S, g.q, g.qd, g.e, g.qb, g.qdb, g.Wb, g.Mb, g.lock, g.SS, g.Ms, g.x, g.Vt, g.G, g.GA, g.GB};
+    void *ps[] = {g.P, g.W, g.M, g.S, g.q, g.qd, g.e, g.qb, g.qdb, g.Wb, g.Mb, g.Y, g.Lg, g.yg, g.ysum, g.lock, g.SS, g.Ms, g.x, g.Vt, g.G, g.GA, g.GB};
     for (size_t i = 0; i < sizeof ps / sizeof ps[0]; i++) free(ps[i]);
     return fail;
 }
@@ -1053,3 +1204,183 @@ int mubot_lanes_rollouts(const int *fi, int B, int N, int nrow, const double *mo
 
 /* NL, for the caller's split of a batch into whole groups */
 int mubot_lanes_width(void) { return NL; }
+
+/* ---- Matsuoka networks alone, four lanes (sim/controllers/matsuoka.py integrate_network) ----
+
+   The thesis's precomputed mode solves each rollout's network over the whole rollout at 1 ms
+   before the body moves. Four networks of one size per group; a lane whose step has a kink of
+   max(0, x) goes on with the cut step in the next pass of the group's RK4, as above. */
+
+typedef struct {
+    int n, nj, m;
+    v4 *tau1, *tau2, *b, *s, *C, *F, *O; /* gathered rows */
+    v4 *z, *z1, *K;                      /* [m], [m], [5][m] */
+} Net;
+
+#define KV(w, r, i) ((w)->K[(r) * (w)->m + (i)])
+
+static void net_derivative4(const Net *w, const v4 *z, v4 *zd) {
+    const int n = w->n, nj = w->nj;
+    for (int i = 0; i < n; i++) {
+        v4 acc = w->s[i] - z[i] - w->b[i] * z[n + i];
+        for (int j = 0; j < n; j++) {
+            v4 c = w->C[i * n + j], xj = z[j];
+            acc = vsel(c != 0.0, acc - c * vsel(xj > 0.0, xj, vb(0.0)), acc);
+        }
+        for (int k = 0; k < nj; k++) {
+            v4 f = w->F[i * nj + k];
+            acc = vsel(f != 0.0, acc + f * 0.0, acc); /* φ = 0: no body */
+        }
+        zd[i] = acc / w->tau1[i];
+        v4 xi = z[i];
+        zd[n + i] = (vsel(xi > 0.0, xi, vb(0.0)) - z[n + i]) / w->tau2[i];
+    }
+}
+
+static void net_step4(Net *w, v4 h) {
+    const int m = w->m;
+    v4 *zs = &KV(w, 4, 0);
+    net_derivative4(w, w->z, &KV(w, 0, 0));
+    for (int r = 1; r < 4; r++) {
+        v4 c = r < 3 ? 0.5 * h : h;
+        for (int i = 0; i < m; i++) zs[i] = w->z[i] + c * KV(w, r - 1, i);
+        net_derivative4(w, zs, &KV(w, r, 0));
+    }
+    v4 h6 = h / 6.0;
+    for (int i = 0; i < m; i++) w->z1[i] = w->z[i] + h6 * (KV(w, 0, i) + 2.0 * KV(w, 1, i) + 2.0 * KV(w, 2, i) + KV(w, 3, i));
+}
+
+static double net_first_kink(const Net *w, int l, double h, double s_min) {
+    double best = 2.0;
+    for (int i = 0; i < w->n; i++) {
+        double x0 = w->z[i][l];
+        if ((x0 > 0.0) == (w->z1[i][l] > 0.0)) continue;
+        double d1 = h * KV(w, 0, i)[l], d23 = h * (KV(w, 1, i)[l] + KV(w, 2, i)[l]), d4 = h * KV(w, 3, i)[l];
+        int pos0 = x0 > 0.0;
+        double lo_s = 0.0, hi_s = 1.0;
+        for (int it = 0; it < 40; it++) {
+            double sm = 0.5 * (lo_s + hi_s), b1, b2, b4;
+            dense_weights(sm, &b1, &b2, &b4);
+            if (((x0 + b1 * d1 + b2 * d23 + b4 * d4) > 0.0) == pos0)
+                lo_s = sm;
+            else
+                hi_s = sm;
+        }
+        if (s_min < hi_s && hi_s < best) best = hi_s;
+    }
+    return best;
+}
+
+static void net_record(const Net *w, int l, double *oz, double *ov) {
+    const int n = w->n, nj = w->nj;
+    for (int i = 0; i < w->m; i++) oz[i] = w->z[i][l];
+    for (int k = 0; k < nj; k++) {
+        double acc = 0.0;
+        for (int j = 0; j < n; j++) {
+            double g = w->O[k * n + j][l];
+            if (g != 0.0) {
+                double xj = w->z[j][l];
+                acc += g * (xj > 0.0 ? xj : 0.0);
+            }
+        }
+        ov[k] = acc;
+    }
+}
+
+static int net_group(const double *rows, int row_len, const double *z0, int m, double dt, long n_rec, long steps_per_rec,
+                     double *out_z, double *out_v, long b0, int nl) {
+    Net w;
+    const double *r0 = rows + b0 * row_len;
+    w.n = (int)r0[0];
+    w.nj = (int)r0[1];
+    w.m = m;
+    const int n = w.n, nj = w.nj, T = (int)(n_rec + 1);
+    size_t v = sizeof(v4);
+    w.tau1 = alloc(v * n);
+    w.tau2 = alloc(v * n);
+    w.b = alloc(v * n);
+    w.s = alloc(v * n);
+    w.C = alloc(v * n * n);
+    w.F = alloc(v * (n * nj + 1));
+    w.O = alloc(v * (nj * n + 1));
+    w.z = alloc(v * m);
+    w.z1 = alloc(v * m);
+    w.K = alloc(v * 5 * m);
+    int fail = !(w.tau1 && w.tau2 && w.b && w.s && w.C && w.F && w.O && w.z && w.z1 && w.K);
+    if (!fail) {
+        const int o_tr = 2, o_ta = o_tr + n, o_b = o_ta + n, o_s = o_b + n, o_c = o_s + n, o_f = o_c + n * n, o_o = o_f + n * nj;
+        for (int l = 0; l < NL; l++) {
+            long bb = b0 + (l < nl ? l : 0);
+            const double *row = rows + bb * row_len;
+            for (int i = 0; i < n; i++) {
+                w.tau1[i][l] = row[o_tr + i];
+                w.tau2[i][l] = row[o_ta + i];
+                w.b[i][l] = row[o_b + i];
+                w.s[i][l] = row[o_s + i];
+            }
+            for (int i = 0; i < n * n; i++) w.C[i][l] = row[o_c + i];
+            for (int i = 0; i < n * nj; i++) w.F[i][l] = row[o_f + i];
+            for (int i = 0; i < nj * n; i++) w.O[i][l] = row[o_o + i];
+            for (int i = 0; i < m; i++) w.z[i][l] = z0[bb * m + i];
+        }
+        for (long r = 0; r < T; r++) {
+            if (r > 0) {
+                for (long st = 0; st < steps_per_rec; st++) {
+                    double hl[NL], h1[NL];
+                    int ev[NL], mode[NL], pend[NL], any = 1;
+                    for (int l = 0; l < NL; l++) {
+                        hl[l] = dt;
+                        h1[l] = dt;
+                        ev[l] = 0;
+                        mode[l] = TRY;
+                        pend[l] = l < nl;
+                    }
+                    while (any) {
+                        v4 hv;
+                        for (int l = 0; l < NL; l++) hv[l] = mode[l] == FORCED ? h1[l] : hl[l];
+                        net_step4(&w, hv);
+                        any = 0;
+                        for (int l = 0; l < NL; l++) {
+                            if (!pend[l]) continue;
+                            int done = 0;
+                            if (mode[l] == FORCED) {
+                                for (int i = 0; i < m; i++) w.z[i][l] = w.z1[i][l];
+                                hl[l] -= h1[l];
+                                ev[l]++;
+                                mode[l] = TRY;
+                            } else {
+                                double s = net_first_kink(&w, l, hl[l], 1e-9 / hl[l]);
+                                if (s > 1.0 || ev[l] == 2 * n) {
+                                    for (int i = 0; i < m; i++) w.z[i][l] = w.z1[i][l];
+                                    done = 1;
+                                } else {
+                                    h1[l] = s * hl[l];
+                                    mode[l] = FORCED;
+                                }
+                            }
+                            if (done)
+                                pend[l] = 0;
+                            else
+                                any = 1;
+                        }
+                    }
+                }
+            }
+            for (int l = 0; l < nl; l++) net_record(&w, l, out_z + ((b0 + l) * T + r) * m, out_v + ((b0 + l) * T + r) * nj);
+        }
+    }
+    void *ps[] = {w.tau1, w.tau2, w.b, w.s, w.C, w.F, w.O, w.z, w.z1, w.K};
+    for (size_t i = 0; i < sizeof ps / sizeof ps[0]; i++) free(ps[i]);
+    return fail;
+}
+
+/* The networks of a batch alone (mubot.sim.lanes.integrate_network): rows (B, row_len) of one
+   network size, z0 (B, m); records into out_z (B, n_rec + 1, m) and out_v (B, n_rec + 1, nj). */
+int mubot_lanes_networks(int B, const double *rows, int row_len, const double *z0, int m, double dt, long n_rec,
+                         long steps_per_rec, double *out_z, double *out_v) {
+    for (long b0 = 0; b0 < B; b0 += NL) {
+        int nl = B - b0 < NL ? (int)(B - b0) : NL;
+        if (net_group(rows, row_len, z0, m, dt, n_rec, steps_per_rec, out_z, out_v, b0, nl)) return 1;
+    }
+    return 0;
+}

@@ -19,6 +19,7 @@ from __future__ import annotations
 import ctypes
 import hashlib
 import os
+import platform
 import shutil
 import subprocess
 import tempfile
@@ -28,8 +29,9 @@ import numpy as np
 
 from ..errors import ConfigError
 from ..physics.model import row
+from .controllers import SCHEDULE, SINE
 
-__all__ = ["FIELDS", "WIDTH", "available", "build", "library", "rollout_batch", "serves", "KERNEL_ENV"]
+__all__ = ["FIELDS", "WIDTH", "available", "build", "integrate_network", "library", "rollout_batch", "serves", "KERNEL_ENV"]
 
 SOURCE = Path(__file__).with_name("lanes.c")
 #: the packed-table rows the C kernel reads, in the order of its enum F_*
@@ -55,8 +57,6 @@ def _cpu() -> str:
     try:
         text = Path("/proc/cpuinfo").read_text()
     except OSError:
-        import platform
-
         return platform.processor() + platform.machine()
     keep = [ln for ln in text.splitlines() if ln.startswith(("model name", "flags"))]
     return "\n".join(sorted(set(keep)))
@@ -84,10 +84,16 @@ def build(out: Path) -> Path:
     fd, tmp = tempfile.mkstemp(dir=out.parent, suffix=".so.tmp")
     os.close(fd)
     try:
-        run = subprocess.run([cc, *FLAGS, "-o", tmp, str(SOURCE), "-lm"], capture_output=True, text=True)
+        try:
+            run = subprocess.run([cc, *FLAGS, "-o", tmp, str(SOURCE), "-lm"], capture_output=True, text=True)
+        except OSError as e:
+            raise RuntimeError(f"{cc}: {e.strerror}") from None
         if run.returncode != 0:
             raise RuntimeError(f"{cc} failed: {run.stderr.strip()[-400:]}")
         os.replace(tmp, out)
+        for stale in out.parent.glob("lanes-*.so"):  # builds of an older source (a loaded one may be unlinked)
+            if stale != out:
+                stale.unlink(missing_ok=True)
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
@@ -134,6 +140,10 @@ def library() -> ctypes.CDLL | None:
                           ctypes.c_void_p, ctypes.c_int, ctypes.c_long, ctypes.c_double, ctypes.c_long, ctypes.c_long,
                           *[ctypes.c_void_p] * 8, ctypes.c_long, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int,
                           *[ctypes.c_void_p] * 5]
+            g = _lib.mubot_lanes_networks
+            g.restype = ctypes.c_int
+            g.argtypes = [ctypes.c_int, ctypes.c_void_p, ctypes.c_int, ctypes.c_void_p, ctypes.c_int, ctypes.c_double,
+                          ctypes.c_long, ctypes.c_long, ctypes.c_void_p, ctypes.c_void_p]
             assert _lib.mubot_lanes_width() == WIDTH
     if _lib is None and _choice() == "lanes":
         raise ConfigError(f"{KERNEL_ENV}=lanes: the lane kernel could not be built (needs a C compiler: cc)")
@@ -148,8 +158,6 @@ def available() -> bool:
 def serves(kind: int, models: np.ndarray, n_state: int) -> bool:
     """Whether the lane kernel runs this batch: a controller kind without a state (schedule,
     sine) and no compliant stop in any rollout's model table ``models`` (B, rows, N)."""
-    from .controllers import SCHEDULE, SINE
-
     return kind in (SCHEDULE, SINE) and n_state == 0 and not np.any(models[:, _F_KS, :] > 0.0) and available()
 
 
@@ -177,3 +185,18 @@ def rollout_batch(models: np.ndarray, kind: int, rows: np.ndarray, steps_per_cmd
     code = lib.mubot_lanes_rollouts(*args)
     if code != 0:
         raise MemoryError("lane kernel: out of memory") if code == 1 else ValueError(f"lane kernel: {N} segments not supported")
+
+
+def integrate_network(rows: np.ndarray, z0: np.ndarray, dt: float, n_rec: int, steps_per_rec: int, out_z: np.ndarray,
+                      out_v: np.ndarray) -> None:
+    """Matsuoka networks alone: :func:`mubot.sim.controllers.matsuoka.integrate_network`'s
+    arguments and results (its numbers to the bit), in groups of :data:`WIDTH` networks of one size."""
+    lib = library()
+    if lib is None:
+        raise ConfigError(f"{KERNEL_ENV}: the lane kernel is not available")
+    f8 = np.float64
+    z0 = np.ascontiguousarray(z0, dtype=f8)
+    rows = np.ascontiguousarray(rows, dtype=f8)
+    if lib.mubot_lanes_networks(rows.shape[0], rows.ctypes.data, rows.shape[1], z0.ctypes.data, z0.shape[1], float(dt),
+                                int(n_rec), int(steps_per_rec), _ptr(out_z, f8), _ptr(out_v, f8)) != 0:
+        raise MemoryError("lane kernel: out of memory")

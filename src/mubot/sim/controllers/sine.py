@@ -8,7 +8,7 @@ import math
 import numpy as np
 
 from ...errors import ConfigError
-from ...numerics import jit
+from ...numerics import jit, sincos
 from .base import ControllerBatch
 
 __all__ = ["KIND", "sine", "pack", "command"]
@@ -20,7 +20,7 @@ KIND = 1
 def command(row, t, nj, V):  # pragma: no cover - compiled
     """The wave at time ``t`` (s) into V (V)."""
     for j in range(nj):
-        V[j] = row[0] * math.sin(2.0 * math.pi * row[1] * t - j * row[2])
+        V[j] = row[0] * sincos(2.0 * math.pi * row[1] * t - j * row[2])[0]
 
 
 def sine(amplitude: float | np.ndarray, frequency: float | np.ndarray, phase_lag: float | np.ndarray) -> ControllerBatch:

@@ -1215,20 +1215,24 @@ typedef struct {
     int n, nj, m;
     v4 *tau1, *tau2, *b, *s, *C, *F, *O; /* gathered rows */
     v4 *z, *z1, *K;                      /* [m], [m], [5][m] */
+    int *cj, *nc, *fk, *nf;              /* per neuron: the C and F entries nonzero in some lane */
 } Net;
 
 #define KV(w, r, i) ((w)->K[(r) * (w)->m + (i)])
 
 static void net_derivative4(const Net *w, const v4 *z, v4 *zd) {
     const int n = w->n, nj = w->nj;
+    /* the entries zero in every lane are skipped, as matsuoka.derivative skips a zero weight;
+       one zero in some lanes only is skipped there by the select */
     for (int i = 0; i < n; i++) {
         v4 acc = w->s[i] - z[i] - w->b[i] * z[n + i];
-        for (int j = 0; j < n; j++) {
+        for (int e = 0; e < w->nc[i]; e++) {
+            int j = w->cj[i * n + e];
             v4 c = w->C[i * n + j], xj = z[j];
             acc = vsel(c != 0.0, acc - c * vsel(xj > 0.0, xj, vb(0.0)), acc);
         }
-        for (int k = 0; k < nj; k++) {
-            v4 f = w->F[i * nj + k];
+        for (int e = 0; e < w->nf[i]; e++) {
+            v4 f = w->F[i * nj + w->fk[i * nj + e]];
             acc = vsel(f != 0.0, acc + f * 0.0, acc); /* φ = 0: no body */
         }
         zd[i] = acc / w->tau1[i];
@@ -1306,7 +1310,11 @@ static int net_group(const double *rows, int row_len, const double *z0, int m, d
     w.z = alloc(v * m);
     w.z1 = alloc(v * m);
     w.K = alloc(v * 5 * m);
-    int fail = !(w.tau1 && w.tau2 && w.b && w.s && w.C && w.F && w.O && w.z && w.z1 && w.K);
+    w.cj = alloc(sizeof(int) * (n * n + 1));
+    w.nc = alloc(sizeof(int) * n);
+    w.fk = alloc(sizeof(int) * (n * nj + 1));
+    w.nf = alloc(sizeof(int) * n);
+    int fail = !(w.tau1 && w.tau2 && w.b && w.s && w.C && w.F && w.O && w.z && w.z1 && w.K && w.cj && w.nc && w.fk && w.nf);
     if (!fail) {
         const int o_tr = 2, o_ta = o_tr + n, o_b = o_ta + n, o_s = o_b + n, o_c = o_s + n, o_f = o_c + n * n, o_o = o_f + n * nj;
         for (int l = 0; l < NL; l++) {
@@ -1322,6 +1330,19 @@ static int net_group(const double *rows, int row_len, const double *z0, int m, d
             for (int i = 0; i < n * nj; i++) w.F[i][l] = row[o_f + i];
             for (int i = 0; i < nj * n; i++) w.O[i][l] = row[o_o + i];
             for (int i = 0; i < m; i++) w.z[i][l] = z0[bb * m + i];
+        }
+        for (int i = 0; i < n; i++) {
+            w.nc[i] = w.nf[i] = 0;
+            for (int j = 0; j < n; j++) {
+                int nz = 0;
+                for (int l = 0; l < NL; l++) nz |= w.C[i * n + j][l] != 0.0;
+                if (nz) w.cj[i * n + w.nc[i]++] = j;
+            }
+            for (int k = 0; k < nj; k++) {
+                int nz = 0;
+                for (int l = 0; l < NL; l++) nz |= w.F[i * nj + k][l] != 0.0;
+                if (nz) w.fk[i * nj + w.nf[i]++] = k;
+            }
         }
         for (long r = 0; r < T; r++) {
             if (r > 0) {
@@ -1369,7 +1390,7 @@ static int net_group(const double *rows, int row_len, const double *z0, int m, d
             for (int l = 0; l < nl; l++) net_record(&w, l, out_z + ((b0 + l) * T + r) * m, out_v + ((b0 + l) * T + r) * nj);
         }
     }
-    void *ps[] = {w.tau1, w.tau2, w.b, w.s, w.C, w.F, w.O, w.z, w.z1, w.K};
+    void *ps[] = {w.tau1, w.tau2, w.b, w.s, w.C, w.F, w.O, w.z, w.z1, w.K, w.cj, w.nc, w.fk, w.nf};
     for (size_t i = 0; i < sizeof ps / sizeof ps[0]; i++) free(ps[i]);
     return fail;
 }

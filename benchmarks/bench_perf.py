@@ -12,10 +12,13 @@ Rows (each a fresh process where the row is about a process):
 - ``mubot train thesis-trial1`` with a robust evaluation of K = 4 perturbed starts against K = 1
   (``--set evaluation.starts=K``, the final verification's starts off in both), CPU time ratio;
 - ``mubot animate`` of a thesis-trial1-in-loop run (221 frames), process wall time;
+- ``mubot train thesis-trial1`` on the Numba kernel (``MUBOT_KERNEL=numba``), warm: the lane
+  kernel's gain on the whole trial, in the same run;
 - the profile behind them: one rollout-step on one thread with the physics alone (a sine below
-  the stops), with stop events, with trial 1's in-loop CPG, and what that cost sets as trial 1's
-  floor on two threads; the compile time a cold start pays (cold minus warm process, a sine
-  rollout and a training).
+  the stops), with stop events, with trial 1's CPG held at 20 Hz (what ``thesis-trial1`` runs),
+  with trial 1's in-loop CPG, each on the lane kernel and on the Numba kernel, and what that cost
+  sets as trial 1's floor on two threads; the compile time a cold start pays (cold minus warm
+  process, a sine rollout and a training).
 """
 
 from __future__ import annotations
@@ -87,6 +90,10 @@ def run(quick: bool = False) -> list[dict]:
         _wall([*t1, "--out", str(Path(tmp) / "warmup")])  # the cache is warm after this
         rows.append(dict(what="mubot train thesis-trial1, warm (process wall)", value=_wall([*t1, "--out", str(Path(tmp) / "t1-warm")]),
                          unit="s", target="<= 5 s"))
+        numba_env = dict(os.environ, MUBOT_KERNEL="numba")
+        _wall([*t1, "--out", str(Path(tmp) / "warmup-numba")], numba_env)
+        rows.append(dict(what="mubot train thesis-trial1, warm, on the Numba kernel (MUBOT_KERNEL=numba)",
+                         value=_wall([*t1, "--out", str(Path(tmp) / "t1-numba")], numba_env), unit="s", target="-"))
         train = [PY, "-m", "mubot", "train", "thesis-trial1-in-loop", "--quiet", "--json"]
         rows.append(dict(what="mubot train thesis-trial1-in-loop, warm (process wall)", value=_wall([*train, "--out", str(run_dir)]),
                          unit="s", target="-"))
@@ -110,7 +117,7 @@ def run(quick: bool = False) -> list[dict]:
         rows.append(dict(what="mubot animate of a thesis-trial1-in-loop run (221 frames, process wall)",
                          value=_wall([PY, "-m", "mubot", "animate", str(run_dir), "--out", str(Path(tmp) / "a.gif"), "--quiet"]),
                          unit="s", target="<= 3 s"))
-        rows += _profile(tmp, rows[0]["value"], rows[2]["value"])  # thesis-trial1 warm and cold
+        rows += _profile(tmp, rows[0]["value"], rows[3]["value"])  # thesis-trial1 warm and cold
     return rows
 
 
@@ -162,22 +169,33 @@ def _rhs_seconds(robot_name: str, n: int = 1_000_000) -> float:
 def _profile(tmp: str, warm_train: float, cold_train: float) -> list[dict]:
     B = 16
     r5 = load_robot("mubot-5")
-    rows = [dict(what=f"profile: one right-hand side (accel), {name}, compiled loop", value=_rhs_seconds(name) * 1e9, unit=" ns",
-                 target="-") for name in ("mubot-5", "mubot-9")]
+    rows = [dict(what=f"profile: one right-hand side (accel, Numba), {name}, compiled loop", value=_rhs_seconds(name) * 1e9,
+                 unit=" ns", target="-") for name in ("mubot-5", "mubot-9")]
     spec = cpg_controller_from_spec("thesis-table-4-1", 4)[1]
-    cpg = cpg_controller_from_spec("thesis-table-4-1", 4, np.repeat(spec.space.defaults()[None], B, 0))[0]
+    P = np.repeat(spec.space.defaults()[None], B, 0)
+    cpg = cpg_controller_from_spec("thesis-table-4-1", 4, P)[0]
+    held = cpg_controller_from_spec("thesis-table-4-1", 4, P, mode="precomputed", duration=11.0)[0]
     cases = [("physics alone (sine 2 V, below the stops)", sine(np.full(B, 2.0), np.linspace(2.0, 4.0, B), 0.8)),
              ("with stop events (sine 10 V, bench_sim's gait)", sine(np.full(B, 10.0), np.linspace(2.0, 4.0, B), 0.8)),
+             ("trial 1's CPG held at 20 Hz (thesis-trial1)", held),
              ("trial 1's in-loop CPG (Table 4-1, its kinks cut)", cpg)]
-    costs = []
+    costs = {}
     for what, ctrl in cases:
-        costs.append(_per_step(r5, ctrl, B))
-        rows.append(dict(what=f"profile: one mubot-5 rollout-step, one thread, {what}", value=costs[-1] * 1e6, unit=" us",
-                         target="-"))
-    rows.append(dict(what="profile: trial 1's floor on 2 threads at that CPG cost (5.5 M steps)", value=5.5e6 * costs[-1] / 2,
-                     unit="s", target="-"))
-    rows.append(dict(what="profile: trial 1's floor with the physics alone (no stops, no CPG)", value=5.5e6 * costs[0] / 2,
-                     unit="s", target="-"))
+        for kernel in ("lanes", "numba"):
+            if kernel == "lanes" and ctrl is cpg:
+                continue  # a controller with a state: the Numba kernel runs it
+            os.environ["MUBOT_KERNEL"] = kernel
+            try:
+                costs[what, kernel] = _per_step(r5, ctrl, B)
+            finally:
+                os.environ.pop("MUBOT_KERNEL")
+            rows.append(dict(what=f"profile: one mubot-5 rollout-step, one thread, {what}, {kernel}",
+                             value=costs[what, kernel] * 1e6, unit=" us", target="-"))
+    held_cost = costs[cases[2][0], "lanes"]
+    rows.append(dict(what="profile: trial 1's floor on 2 threads at the held CPG's cost, lanes (5.5 M steps)",
+                     value=5.5e6 * held_cost / 2, unit="s", target="-"))
+    rows.append(dict(what="profile: trial 1's floor with the physics alone, lanes (no stops, no CPG)",
+                     value=5.5e6 * costs[cases[0][0], "lanes"] / 2, unit="s", target="-"))
     sim = [PY, "-m", "mubot", "simulate", "--sine", "10,3,0.8", "--duration", "0.1", "--json"]
     warm = _wall(sim)
     cold = _wall(sim, dict(os.environ, NUMBA_CACHE_DIR=str(Path(tmp) / "empty-cache-2")))

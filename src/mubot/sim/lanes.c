@@ -137,7 +137,7 @@ typedef struct {
     v4 *S;  /* [NS][n] */
     v4 *q, *qd, *e;  /* [n], [n], [nj] */
     v4 *qb, *qdb, *Wb, *Mb;  /* one lane broadcast: impacts */
-    v4 *Y, *Lg, *yg, *ysum;  /* hold_locked4: [nj][n], [nj][nj], [nj], [n] */
+    v4 *Y, *Lg, *Gg, *yg, *ysum;  /* stops4: [nj][n], [nj][nj], [nj][nj], [nj], [n] */
     double *lock;  /* [NL][nj] */
     double *SS;    /* [NL][(3 nj + 4) n] */
     double *Ms;    /* [n][n]: one lane's factor */
@@ -550,11 +550,14 @@ static void command1(const Group *g, int l, double t, long step, double *V) {
 static inline double *lane_lock(Group *g, int l) { return g->lock + l * g->nj; }
 static inline double *lane_ss(Group *g, int l) { return g->SS + (size_t)l * (3 * g->nj + 4) * g->n; }
 
-/* Stages 2..4 (no release, physics/stops.py _hold_locked_equality): every locked joint held,
-   D_L M⁻¹ D_Lᵀ λ = −D_L v, in all lanes at once. A lane's free joints enter the system as identity
-   rows and columns whose λ is an exact zero, so its locked rows see the operations of the compact
-   system, in its order, plus exact zeros: the same numbers. λ goes to each lane's SS_LAM, as there. */
-static void hold_locked4(Group *g, v4 *v, const int *live) {
+/* The joints on their stops, in all lanes at once (physics/stops.py lock_joints). A lane's free
+   joints enter the constraint system as identity rows and columns whose λ is an exact zero, so
+   its locked rows see the operations of the compact system there, in its order, plus exact zeros:
+   the same numbers. Stages 2..4 (no release) solve it by the Gram matrix's Cholesky factor
+   (_hold_locked_equality); the first stage (release) by the elimination of _solve_locked, and a
+   lane whose first solution violates complementarity (a stop that would pull) redoes the whole
+   problem, pivoting, in lock_joints on its lane. λ goes to each lane's SS_LAM, as there. */
+static void stops4(Group *g, v4 *v, const int *live, int release) {
     const int n = g->n, nj = g->nj;
     m4 lk[64], anyl = {0, 0, 0, 0};
     int used[64], any = 0;
@@ -568,7 +571,7 @@ static void hold_locked4(Group *g, v4 *v, const int *live) {
         any |= used[k];
     }
     if (!any) return;
-    v4 *Y = g->Y, *L = g->Lg, *y = g->yg;
+    v4 *Y = g->Y, *L = g->Lg, *y = g->yg, *G = g->Gg;
     const v4 *M = g->M;
     for (int k = 0; k < nj; k++) { /* Y_k = L⁻¹ D_kᵀ */
         if (!used[k]) continue;
@@ -580,28 +583,72 @@ static void hold_locked4(Group *g, v4 *v, const int *live) {
             yk[i] = acc * MV(M, n, i, i);
         }
     }
-    for (int a = 0; a < nj; a++) { /* the Gram matrix's Cholesky factor, lower part */
+    for (int a = 0; a < nj; a++) /* the Gram matrix D M⁻¹ Dᵀ, identity on the free joints */
         for (int b = 0; b < a + 1; b++) {
             v4 acc = vb(0.0);
-            m4 both = lk[a] & lk[b];
             if (used[a] && used[b]) {
                 const v4 *ya = Y + a * n, *yb = Y + b * n;
-                for (int i = 2 + (a > b ? a : b); i < n; i++) acc += ya[i] * yb[i];
+                for (int i = 2 + a; i < n; i++) acc += ya[i] * yb[i]; /* a >= b: from 2 + max(a, b) */
             }
-            acc = vsel(both, acc, vb(a == b ? 1.0 : 0.0));
-            for (int c = 0; c < b; c++) acc -= L[a * nj + c] * L[b * nj + c];
-            L[a * nj + b] = a == b ? vsqrt(acc) : acc / L[b * nj + b];
+            G[a * nj + b] = G[b * nj + a] = vsel(lk[a] & lk[b], acc, vb(a == b ? 1.0 : 0.0));
         }
-    }
-    for (int a = 0; a < nj; a++) { /* forward */
-        v4 acc = vsel(lk[a], -(v[3 + a] - v[2 + a]), vb(0.0));
-        for (int c = 0; c < a; c++) acc -= L[a * nj + c] * y[c];
-        y[a] = acc / L[a * nj + a];
-    }
-    for (int a = nj - 1; a >= 0; a--) { /* backward: λ */
-        v4 acc = y[a];
-        for (int c = a + 1; c < nj; c++) acc -= L[c * nj + a] * y[c];
-        y[a] = acc / L[a * nj + a];
+    if (!release) {
+        for (int a = 0; a < nj; a++) /* Cholesky factor, lower part */
+            for (int b = 0; b < a + 1; b++) {
+                v4 acc = G[a * nj + b];
+                for (int c = 0; c < b; c++) acc -= L[a * nj + c] * L[b * nj + c];
+                L[a * nj + b] = a == b ? vsqrt(acc) : acc / L[b * nj + b];
+            }
+        for (int a = 0; a < nj; a++) { /* forward */
+            v4 acc = vsel(lk[a], -(v[3 + a] - v[2 + a]), vb(0.0));
+            for (int c = 0; c < a; c++) acc -= L[a * nj + c] * y[c];
+            y[a] = acc / L[a * nj + a];
+        }
+        for (int a = nj - 1; a >= 0; a--) { /* backward: λ */
+            v4 acc = y[a];
+            for (int c = a + 1; c < nj; c++) acc -= L[c * nj + a] * y[c];
+            y[a] = acc / L[a * nj + a];
+        }
+    } else {
+        for (int a = 0; a < nj; a++) { /* Gaussian elimination without pivoting (SPD) */
+            for (int b = 0; b < nj; b++) L[a * nj + b] = G[a * nj + b];
+            y[a] = vsel(lk[a], -(v[3 + a] - v[2 + a]), vb(0.0));
+        }
+        for (int c = 0; c < nj; c++) {
+            v4 piv = 1.0 / L[c * nj + c];
+            for (int r = c + 1; r < nj; r++) {
+                v4 f = L[r * nj + c] * piv;
+                for (int cc = c; cc < nj; cc++) L[r * nj + cc] -= f * L[c * nj + cc];
+                y[r] -= f * y[c];
+            }
+        }
+        for (int c = nj - 1; c >= 0; c--) {
+            v4 acc = y[c];
+            for (int cc = c + 1; cc < nj; cc++) acc -= L[c * nj + cc] * y[cc];
+            y[c] = acc / L[c * nj + c];
+        }
+        /* complementarity, lane by lane, as lock_joints checks it after its first solve */
+        for (int l = 0; l < NL; l++) {
+            if (!anyl[l]) continue;
+            double *SS = lane_ss(g, l);
+            const double *side = lane_lock(g, l);
+            const int G0 = SS_Y0 + nj;
+            for (int i = 0; i < n; i++) SSV(SS, n, SS_V0, i) = v[i][l];
+            for (int k = 0; k < nj; k++) {
+                SSV(SS, n, SS_ACT, k) = side[k] * side[k];
+                SSV(SS, n, SS_LAM, k) = lk[k][l] ? y[k][l] : 0.0;
+                for (int j = 0; j < nj; j++) SSV(SS, n, G0 + k, j) = G[k * nj + j][l];
+            }
+            if (worst_violation(side, SS, n, &SSV(SS, n, SS_ACT, 0), nj, G0) >= 0) {
+                anyl[l] = 0; /* pivots: lock_joints on the lane, below */
+                for (int i = 0; i < n; i++) {
+                    for (int j = 0; j <= i; j++) g->Ms[i * n + j] = MV(M, n, i, j)[l];
+                    g->x[i] = v[i][l];
+                }
+                lock_joints(g->Ms, lane_lock(g, l), g->x, SS, n, 1, 0.0);
+                for (int i = 0; i < n; i++) v[i][l] = g->x[i];
+            }
+        }
     }
     v4 *ys = g->ysum; /* v += L⁻ᵀ Σ_k λ_k Y_k */
     for (int i = 0; i < n; i++) ys[i] = vb(0.0);
@@ -646,20 +693,7 @@ static void deriv4(Group *g, const v4 *t, const v4 *q, const v4 *qd, int r, cons
         }
     }
     accel4(g, q, qd, V, qdd, cur);
-    if (r > 0) hold_locked4(g, qdd, live);
-    for (int l = 0; l < NL && r == 0; l++) {
-        if (!live[l]) continue;
-        double *lock = lane_lock(g, l);
-        int any = 0;
-        for (int k = 0; k < nj; k++) any |= lock[k] != 0.0;
-        if (!any) continue;
-        for (int i = 0; i < n; i++) {
-            for (int j = 0; j <= i; j++) g->Ms[i * n + j] = MV(g->M, n, i, j)[l];
-            g->x[i] = qdd[i][l];
-        }
-        lock_joints(g->Ms, lock, g->x, lane_ss(g, l), n, r == 0, 0.0);
-        for (int i = 0; i < n; i++) qdd[i][l] = g->x[i];
-    }
+    stops4(g, qdd, live, r == 0);
     if (r == 0 || r == 3) {
         v4 *mu = &SV(g, r == 0 ? R_MU1 : R_MU4, 0);
         for (int l = 0; l < NL; l++) {
@@ -1099,6 +1133,7 @@ static int run_group(const Batch *bt, long b0, int nl) {
     g.Mb = alloc(v * n * n);
     g.Y = alloc(v * nj * n);
     g.Lg = alloc(v * nj * nj);
+    g.Gg = alloc(v * nj * nj);
     g.yg = alloc(v * nj);
     g.ysum = alloc(v * n);
     g.lock = alloc(sizeof(double) * NL * nj);
@@ -1109,7 +1144,7 @@ static int run_group(const Batch *bt, long b0, int nl) {
     g.G = alloc(sizeof(double) * nj);
     g.GA = alloc(sizeof(double) * nj);
     g.GB = alloc(sizeof(double) * nj);
-    int fail = !(g.P && g.W && g.M && g.S && g.q && g.qd && g.e && g.qb && g.qdb && g.Wb && g.Mb && g.Y && g.Lg && g.yg && g.ysum && g.lock && g.SS && g.Ms &&
+    int fail = !(g.P && g.W && g.M && g.S && g.q && g.qd && g.e && g.qb && g.qdb && g.Wb && g.Mb && g.Y && g.Lg && g.Gg && g.yg && g.ysum && g.lock && g.SS && g.Ms &&
                  g.x && g.Vt && g.G && g.GA && g.GB);
     if (!fail) {
         int live[NL], stops[NL];
@@ -1181,7 +1216,7 @@ static int run_group(const Batch *bt, long b0, int nl) {
             }
         }
     }
-    void *ps[] = {g.P, g.W, g.M, g.S, g.q, g.qd, g.e, g.qb, g.qdb, g.Wb, g.Mb, g.Y, g.Lg, g.yg, g.ysum, g.lock, g.SS, g.Ms, g.x, g.Vt, g.G, g.GA, g.GB};
+    void *ps[] = {g.P, g.W, g.M, g.S, g.q, g.qd, g.e, g.qb, g.qdb, g.Wb, g.Mb, g.Y, g.Lg, g.Gg, g.yg, g.ysum, g.lock, g.SS, g.Ms, g.x, g.Vt, g.G, g.GA, g.GB};
     for (size_t i = 0; i < sizeof ps / sizeof ps[0]; i++) free(ps[i]);
     return fail;
 }

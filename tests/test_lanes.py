@@ -8,6 +8,8 @@ partial groups, per-rollout physics, the thread split and a state carried across
 
 from __future__ import annotations
 
+import ctypes
+
 import numpy as np
 import pytest
 
@@ -134,3 +136,23 @@ def test_without_a_compiler_the_numba_kernel_runs_everything(monkeypatch, tmp_pa
     monkeypatch.setenv("MUBOT_KERNEL", "lanes")
     with pytest.raises(ConfigError, match="MUBOT_KERNEL=lanes: the lane kernel could not be built"):
         simulate("mubot-5", ctrl, SimConfig(duration=1.0), record="minimal")
+
+
+def test_the_build_is_keyed_on_source_flags_and_cpu(monkeypatch, tmp_path):
+    # the build pip install ships, or the first run leaves, sits under the key of this source,
+    # these flags and this CPU; another source (an edit) or CPU gets a key of its own
+    path = lanes._candidates()[0]
+    assert path.parent.name == "__pycache__" and path.name == f"lanes-{lanes._key()}.so"
+    key = lanes._key()
+    monkeypatch.setattr(lanes, "_cpu", lambda: "model name: another CPU")
+    assert lanes._key() != key
+    src = tmp_path / "lanes.c"
+    src.write_text(lanes.SOURCE.read_text() + "\n/* edited */\n")
+    monkeypatch.setattr(lanes, "SOURCE", src)
+    monkeypatch.undo()
+    assert lanes._key() == key
+    monkeypatch.setattr(lanes, "SOURCE", src)
+    assert lanes._key() != key
+    built = lanes.build(tmp_path / "lanes-test.so")  # a whole library, loadable, its entry points there
+    lib = ctypes.CDLL(str(built))
+    assert lib.mubot_lanes_width() == lanes.WIDTH and not list(tmp_path.glob("*.tmp"))

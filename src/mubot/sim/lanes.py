@@ -1,10 +1,11 @@
 """The lane kernel (``lanes.c``): the compiled time loop for four rollouts at once, in SIMD lanes.
 
-Bit for bit the numbers of the Numba kernel (:mod:`mubot.sim.kernel`), a few times faster per
-rollout: the right-hand side runs on vectors of four doubles, the per-rollout parts (joints held
-on their stops, events, impacts) on their lane (see the C file's header). It serves the
-controller kinds without a state (``schedule``, ``sine``) on bodies without compliant stops;
-:func:`mubot.sim.rollout` sends the rest to the Numba kernel.
+Bit for bit the numbers of the Numba kernel (:mod:`mubot.sim.kernel`), about three times faster
+per rollout-step: the right-hand side, sin and cos and the joints held on their stops run on
+vectors of four doubles, the per-rollout parts (events, impacts, a stop problem that pivots) on
+their lane (see the C file's header). It serves the controller kinds without a state
+(``schedule``, ``sine``) on bodies without compliant stops, and the precomputed mode's CPG
+networks (:func:`integrate_network`); :func:`mubot.sim.rollout` sends the rest to the Numba kernel.
 
 The C is compiled with the C compiler on the machine (``cc``, or ``$CC``): ``pip install .``
 builds it into the package (setup.py); otherwise it is built on first use into the package's
@@ -45,6 +46,8 @@ KERNEL_ENV = "MUBOT_KERNEL"
 KERNEL_CHOICES = ("auto", "numba", "lanes")
 #: rollouts per group (the C kernel's NL)
 WIDTH = 4
+#: the most segments the C kernel's fixed per-joint arrays hold (64 joints)
+MAX_SEGMENTS = 65
 _F_KS = row("stop_k")
 _FI = np.array([row(f) for f in FIELDS], dtype=np.intc)
 
@@ -157,8 +160,10 @@ def available() -> bool:
 
 def serves(kind: int, models: np.ndarray, n_state: int) -> bool:
     """Whether the lane kernel runs this batch: a controller kind without a state (schedule,
-    sine) and no compliant stop in any rollout's model table ``models`` (B, rows, N)."""
-    return kind in (SCHEDULE, SINE) and n_state == 0 and not np.any(models[:, _F_KS, :] > 0.0) and available()
+    sine), 2 to :data:`MAX_SEGMENTS` segments and no compliant stop in any rollout's model table
+    ``models`` (B, rows, N)."""
+    return (kind in (SCHEDULE, SINE) and n_state == 0 and 2 <= models.shape[2] <= MAX_SEGMENTS
+            and not np.any(models[:, _F_KS, :] > 0.0) and available())
 
 
 def _ptr(a: np.ndarray, dtype) -> int:

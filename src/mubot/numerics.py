@@ -1,10 +1,11 @@
 """Compiled numerics shared by the physics, the controllers and the time loop: the compile
-options every kernel uses, RK4's continuous extension, and a small Cholesky solver.
+options every kernel uses, RK4's continuous extension, a small Cholesky solver, and the sin and
+cos both kernels compute (:func:`sincos`).
 
 Every kernel is compiled with :func:`jit`: cached on disk, NumPy's error model (a division by
 zero gives inf, not an exception), and no fast-math at all: every a*b + c rounds twice, as the C lane
 kernel (``sim/lanes.c``, built with ``-ffp-contract=off``) computes it, so the two agree to the bit
-and on every CPU with or without FMA (contraction was ~3 % faster here; the lanes are ~2×).
+and on every CPU with or without FMA.
 Kernels that allocate nothing also pass ``nrt=False``: no reference counting of their array
 arguments (borrowed from the caller), which cost ~150 ns a call in atomic increments, more than
 the kinematics themselves.

@@ -90,17 +90,27 @@ def test_imports_point_down_the_layers():
     assert bad == []
 
 
+#: the one deferred import outside the CLI, and why: importing the Numba time loop loads its
+#: eagerly typed kernels (about 0.6 s), which a batch the lane kernel serves never runs
+DEFERRED = {("src/mubot/sim/rollout.py", "_run")}
+
+
 def test_library_modules_import_at_the_top():
-    """Only the CLI defers imports (so ``mubot --help`` does not load the simulator)."""
-    bad = []
+    """Only the CLI defers imports (so ``mubot --help`` does not load the simulator), and
+    :data:`DEFERRED`."""
+    bad, deferred = [], set()
     for path, module in _modules():
         if _room(module) == "cli":
             continue
         for fn in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
             if isinstance(fn, (ast.FunctionDef, ast.AsyncFunctionDef)):
-                bad += [f"{path.relative_to(REPO)}:{n.lineno} in {fn.name}" for n in ast.walk(fn)
-                        if isinstance(n, (ast.Import, ast.ImportFrom))]
+                found = [n.lineno for n in ast.walk(fn) if isinstance(n, (ast.Import, ast.ImportFrom))]
+                if found and (str(path.relative_to(REPO)), fn.name) in DEFERRED:
+                    deferred.add((str(path.relative_to(REPO)), fn.name))
+                    continue
+                bad += [f"{path.relative_to(REPO)}:{line} in {fn.name}" for line in found]
     assert bad == []
+    assert deferred == DEFERRED  # the exception is still needed, and still there
 
 
 def test_no_function_over_80_lines():

@@ -9,6 +9,8 @@ partial groups, per-rollout physics, the thread split and a state carried across
 from __future__ import annotations
 
 import ctypes
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -156,3 +158,24 @@ def test_the_build_is_keyed_on_source_flags_and_cpu(monkeypatch, tmp_path):
     built = lanes.build(tmp_path / "lanes-test.so")  # a whole library, loadable, its entry points there
     lib = ctypes.CDLL(str(built))
     assert lib.mubot_lanes_width() == lanes.WIDTH and not list(tmp_path.glob("*.tmp"))
+
+
+def test_a_training_the_lane_kernel_serves_loads_no_numba_kernel(tmp_path):
+    # the thesis's trial runs wholly on the lane kernel: its process never imports the Numba time
+    # loop (whose import loads its eagerly typed kernels) nor loads any compiled Numba function
+    code = """
+import runpy, sys
+import numba.core.dispatcher as D
+loaded = []
+compile = D.Dispatcher.compile
+D.Dispatcher.compile = lambda self, sig: (loaded.append(self.py_func.__qualname__), compile(self, sig))[1]
+sys.argv = ["mubot", "train", "thesis-trial1", "--episodes", "2", "--quiet", "--json", "--out", sys.argv[1]]
+try:
+    runpy.run_module("mubot", run_name="__main__")
+except SystemExit as e:
+    assert e.code in (0, None), e.code
+print(loaded, "mubot.sim.kernel" in sys.modules, "mubot.physics.stops" in sys.modules)
+"""
+    run = subprocess.run([sys.executable, "-c", code, str(tmp_path / "run")], capture_output=True, text=True, check=True)
+    assert run.stdout.split("\n")[-2] == "[] False False"
+    assert (tmp_path / "run" / "final.json").is_file()

@@ -19,6 +19,7 @@ Times in seconds, inputs and states dimensionless (the output gain turns y_out i
 
 from __future__ import annotations
 
+import math
 import warnings
 from dataclasses import dataclass, field, replace
 
@@ -39,17 +40,27 @@ class SymmetricStateWarning(UserWarning):
 
 
 def _vec(value, n: int, field_name: str, *, positive: bool = False, nonneg: bool = False) -> np.ndarray:
-    a = np.asarray(value, dtype=float)
-    if a.ndim == 0:
-        a = np.full(n, float(a))
-    if a.shape != (n,):
-        raise ConfigError(f"{field_name}: expected 1 or {n} values, got {a.size}")
-    if not np.all(np.isfinite(a)):
-        raise ConfigError(f"{field_name}: non-finite value")
-    if positive and np.any(a <= 0):
-        raise ConfigError(f"{field_name}: must be > 0, got {a.min():g}")
-    if nonneg and np.any(a < 0):
-        raise ConfigError(f"{field_name}: must be >= 0 (Matsuoka weights are inhibitory), got {a.min():g}")
+    if isinstance(value, (float, int)):  # the common case, checked without NumPy's reductions (a network is built per rollout)
+        lo = float(value)
+        a = None
+    else:
+        a = np.asarray(value, dtype=float)
+        if a.ndim == 0:
+            lo, a = float(a), None
+    if a is None:
+        if n and not math.isfinite(lo):
+            raise ConfigError(f"{field_name}: non-finite value")
+        a = np.full(n, lo)
+    else:
+        if a.shape != (n,):
+            raise ConfigError(f"{field_name}: expected 1 or {n} values, got {a.size}")
+        if not np.isfinite(a).all():
+            raise ConfigError(f"{field_name}: non-finite value")
+        lo = a.min() if (positive or nonneg) and n else 0.0
+    if positive and n and lo <= 0:
+        raise ConfigError(f"{field_name}: must be > 0, got {lo:g}")
+    if nonneg and n and lo < 0:
+        raise ConfigError(f"{field_name}: must be >= 0 (Matsuoka weights are inhibitory), got {lo:g}")
     return a
 
 

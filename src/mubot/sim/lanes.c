@@ -155,8 +155,8 @@ typedef struct {
 
 /* ---- the right-hand side, four lanes (physics/kernel.py) ---- */
 
-static void kinematics4(const Group *g, const v4 *q, const v4 *qd, v4 *W) {
-    const int N = g->N, n = g->n;
+static inline __attribute__((always_inline)) void kinematics4(const Group *g, const int N, const v4 *q, const v4 *qd, v4 *W) {
+    const int n = N + 2;
     v4 pdx = qd[0], pdy = qd[1], bx = vb(0.0), by = vb(0.0);
     for (int i = 0; i < N; i++) vsincos(q[2 + i], &WV(W, n, W_S, i), &WV(W, n, W_C, i)); /* independent: overlapped */
     for (int i = 0; i < N; i++) {
@@ -175,8 +175,8 @@ static void kinematics4(const Group *g, const v4 *q, const v4 *qd, v4 *W) {
     }
 }
 
-static void mass_matrix4(const Group *g, v4 *W, v4 *M) {
-    const int N = g->N, n = g->n;
+static inline __attribute__((always_inline)) void mass_matrix4(const Group *g, const int N, v4 *W, v4 *M) {
+    const int n = N + 2;
     v4 tt = vb(0.0), cc = vb(0.0), ss = vb(0.0), a1 = vb(0.0), a2 = vb(0.0), a3 = vb(0.0);
     for (int k = N - 1; k >= 0; k--) {
         WV(W, n, W_T, k) = tt;
@@ -215,8 +215,8 @@ static void mass_matrix4(const Group *g, v4 *W, v4 *M) {
     }
 }
 
-static void segment_wrenches4(const Group *g, const v4 *qd, v4 *W) {
-    const int N = g->N, n = g->n;
+static inline __attribute__((always_inline)) void segment_wrenches4(const Group *g, const int N, const v4 *qd, v4 *W) {
+    const int n = N + 2;
     const double third = 1.0 / 3.0;
     for (int i = 0; i < N; i++) {
         v4 ui = WV(W, n, W_U, i), vi = WV(W, n, W_V, i), om = qd[2 + i], li = PV(g, F_L, i);
@@ -261,7 +261,7 @@ static void segment_wrenches4(const Group *g, const v4 *qd, v4 *W) {
     }
 }
 
-static void cholesky4(int n, v4 *M) {
+static inline __attribute__((always_inline)) void cholesky4(int n, v4 *M) {
     for (int j = 0; j < n; j++) {
         v4 acc = MV(M, n, j, j);
         for (int k = 0; k < j; k++) acc -= MV(M, n, j, k) * MV(M, n, j, k);
@@ -275,7 +275,7 @@ static void cholesky4(int n, v4 *M) {
     }
 }
 
-static void cholesky_solve4(int n, const v4 *M, const v4 *b, v4 *x) {
+static inline __attribute__((always_inline)) void cholesky_solve4(int n, const v4 *M, const v4 *b, v4 *x) {
     for (int i = 0; i < n; i++) {
         v4 acc = b[i];
         for (int k = 0; k < i; k++) acc -= MV(M, n, i, k) * x[k];
@@ -289,13 +289,13 @@ static void cholesky_solve4(int n, const v4 *M, const v4 *b, v4 *x) {
 }
 
 /* q̈ into qdd and the coil currents into cur (accel); M keeps the Cholesky factor */
-static void accel4(const Group *g, const v4 *q, const v4 *qd, const v4 *V, v4 *qdd, v4 *cur) {
-    const int N = g->N, n = g->n;
+static inline __attribute__((always_inline)) void accel4(const Group *g, const int N, const v4 *q, const v4 *qd, const v4 *V, v4 *qdd, v4 *cur) {
+    const int n = N + 2;
     v4 *W = g->W, *M = g->M;
-    kinematics4(g, q, qd, W);
-    mass_matrix4(g, W, M);
+    kinematics4(g, N, q, qd, W);
+    mass_matrix4(g, N, W, M);
     cholesky4(n, M); /* here: its chain of sqrt and divisions overlaps the fluid wrenches */
-    segment_wrenches4(g, qd, W);
+    segment_wrenches4(g, N, qd, W);
     v4 fx = vb(0.0), fy = vb(0.0);
     for (int i = N - 1; i >= 0; i--) {
         v4 ci = WV(W, n, W_C, i), si = WV(W, n, W_S, i);
@@ -533,17 +533,19 @@ static void lock_joints(const double *M, double *side, double *v, double *SS, in
 
 /* ---- the controller (sim/controllers/schedule.py, sine.py), one lane ---- */
 
-static void command1(const Group *g, int l, double t, long step, double *V) {
+static inline __attribute__((always_inline)) void command1n(const Group *g, const int nj, int l, double t, long step, double *V) {
     const double *row = g->row[l];
     if (g->kind == K_SCHEDULE) {
-        long n_cmd = g->row_len / g->nj;
+        long n_cmd = g->row_len / nj;
         long k = step / g->spc;
         if (k > n_cmd - 1) k = n_cmd - 1;
-        for (int j = 0; j < g->nj; j++) V[j] = row[k * g->nj + j];
+        for (int j = 0; j < nj; j++) V[j] = row[k * nj + j];
     } else {
-        for (int j = 0; j < g->nj; j++) V[j] = row[0] * sin1(2.0 * M_PI * row[1] * t - (double)j * row[2]);
+        for (int j = 0; j < nj; j++) V[j] = row[0] * sin1(2.0 * M_PI * row[1] * t - (double)j * row[2]);
     }
 }
+
+static void command1(const Group *g, int l, double t, long step, double *V) { command1n(g, g->nj, l, t, step, V); }
 
 /* ---- RK4 over the group (sim/kernel.py _deriv, _rk4) ---- */
 
@@ -557,8 +559,8 @@ static inline double *lane_ss(Group *g, int l) { return g->SS + (size_t)l * (3 *
    (_hold_locked_equality); the first stage (release) by the elimination of _solve_locked, and a
    lane whose first solution violates complementarity (a stop that would pull) redoes the whole
    problem, pivoting, in lock_joints on its lane. λ goes to each lane's SS_LAM, as there. */
-static void stops4(Group *g, v4 *v, const int *live, int release) {
-    const int n = g->n, nj = g->nj;
+static inline __attribute__((always_inline)) void stops4(Group *g, const int N, v4 *v, const int *live, int release) {
+    const int n = N + 2, nj = N - 1;
     m4 lk[64], anyl = {0, 0, 0, 0};
     int used[64], any = 0;
     for (int k = 0; k < nj; k++) {
@@ -670,8 +672,8 @@ static void stops4(Group *g, v4 *v, const int *live, int release) {
     }
 }
 
-static void deriv4(Group *g, const v4 *t, const v4 *q, const v4 *qd, int r, const int *live) {
-    const int n = g->n, nj = g->nj;
+static inline __attribute__((always_inline)) void deriv4_impl(Group *g, const int N, const v4 *t, const v4 *q, const v4 *qd, int r, const int *live) {
+    const int n = N + 2, nj = N - 1;
     v4 *V = &SV(g, R_VS1 + r, 0), *cur = &SV(g, R_CUR, 0), *qdd = &SV(g, R_K1V + r, 0);
     if (g->kind == K_SINE) { /* sine.command, the four lanes at once */
         v4 amp, f, dphi;
@@ -688,12 +690,12 @@ static void deriv4(Group *g, const v4 *t, const v4 *q, const v4 *qd, int r, cons
     } else {
         double Vl[64];
         for (int l = 0; l < NL; l++) {
-            command1(g, l, t[0][l], g->step[l], Vl);
+            command1n(g, nj, l, t[0][l], g->step[l], Vl);
             for (int k = 0; k < nj; k++) V[k][l] = Vl[k];
         }
     }
-    accel4(g, q, qd, V, qdd, cur);
-    stops4(g, qdd, live, r == 0);
+    accel4(g, N, q, qd, V, qdd, cur);
+    stops4(g, N, qdd, live, r == 0);
     if (r == 0 || r == 3) {
         v4 *mu = &SV(g, r == 0 ? R_MU1 : R_MU4, 0);
         for (int l = 0; l < NL; l++) {
@@ -709,8 +711,10 @@ static void deriv4(Group *g, const v4 *t, const v4 *q, const v4 *qd, int r, cons
 
 /* one RK4 step of length h (per lane) from the group's state into rows R_Q1..; ok[l]: finite
    and rates below MAX_RATE */
-static void rk4_4(Group *g, v4 t, v4 h, const int *live, int *ok) {
-    const int n = g->n, nj = g->nj;
+typedef void deriv_fn(Group *, const v4 *, const v4 *, const v4 *, int, const int *);
+
+static inline __attribute__((always_inline)) void rk4_4_impl(Group *g, const int N, deriv_fn *deriv4, v4 t, v4 h, const int *live, int *ok) {
+    const int n = N + 2, nj = N - 1;
     v4 *qs = &SV(g, R_QS, 0), *qds = &SV(g, R_QDS, 0);
     deriv4(g, &t, g->q, g->qd, 0, live);
     for (int r = 1; r < 4; r++) {
@@ -734,6 +738,30 @@ static void rk4_4(Group *g, v4 t, v4 h, const int *live, int *ok) {
     for (int k = 0; k < nj; k++)
         SV(g, R_E1, k) = g->e[k] + w * (SV(g, R_K1E, k) + 2.0 * SV(g, R_K1E + 1, k) + 2.0 * SV(g, R_K1E + 2, k) + SV(g, R_K1E + 3, k));
     for (int l = 0; l < NL; l++) ok[l] = good[l] != 0;
+}
+
+/* The step compiled for the common bodies (mubot-5, mubot-9) with the segment count a constant,
+   so the short loops of the right-hand side and the stops unroll (the same operations in the same
+   order: the same numbers), and for any count. */
+#define SPECIALISE(SUF, NSEG)                                                                             \
+    static __attribute__((noinline)) void deriv4_##SUF(Group *g, const v4 *t, const v4 *q, const v4 *qd, int r, \
+                                                       const int *live) {                                 \
+        deriv4_impl(g, NSEG, t, q, qd, r, live);                                                          \
+    }                                                                                                     \
+    static void rk4_4_##SUF(Group *g, v4 t, v4 h, const int *live, int *ok) {                             \
+        rk4_4_impl(g, NSEG, deriv4_##SUF, t, h, live, ok);                                                \
+    }
+SPECIALISE(5, 5)
+SPECIALISE(9, 9)
+SPECIALISE(any, g->N)
+
+static void rk4_4(Group *g, v4 t, v4 h, const int *live, int *ok) {
+    if (g->N == 5)
+        rk4_4_5(g, t, h, live, ok);
+    else if (g->N == 9)
+        rk4_4_9(g, t, h, live, ok);
+    else
+        rk4_4_any(g, t, h, live, ok);
 }
 
 /* ---- events, one lane (sim/kernel.py, numerics.py) ---- */
@@ -941,8 +969,8 @@ static void impact(Group *g, int l, int k) {
         g->qb[i] = vb(g->q[i][l]);
         g->qdb[i] = vb(g->qd[i][l]);
     }
-    kinematics4(g, g->qb, g->qdb, g->Wb);
-    mass_matrix4(g, g->Wb, g->Mb);
+    kinematics4(g, g->N, g->qb, g->qdb, g->Wb);
+    mass_matrix4(g, g->N, g->Wb, g->Mb);
     cholesky4(n, g->Mb);
     for (int i = 0; i < n; i++) {
         for (int j = 0; j <= i; j++) g->Ms[i * n + j] = MV(g->Mb, n, i, j)[l];
@@ -980,86 +1008,78 @@ static void project_overshoots(Group *g, int l) {
 enum { TRY, FORCED };
 
 /* live[l]: lanes still integrating; t_div[l] set (>= 0) for a lane that diverges in this step */
-static void step4(Group *g, const int *live, const int *stops, int max_events, double *t_div) {
-    double t[NL], hl[NL], h1[NL];
-    int ev[NL], mode[NL], pend[NL], ok[NL], any = 0;
+/* One lane's step in progress (sim/kernel.py _step): its time t, what is left of the step hl, the
+   length h1 of a forced piece (to a kink of a clip), the events taken, and whether the next pass
+   tries the rest of the step (TRY) or takes the forced piece (FORCED). */
+typedef struct {
+    double t, hl, h1;
+    int ev, mode;
+} LaneStep;
+
+static void lane_begin(const Group *g, int l, LaneStep *st) {
+    st->t = (double)g->step[l] * g->dt;
+    st->hl = g->dt;
+    st->h1 = g->dt;
+    st->ev = 0;
+    st->mode = TRY;
+}
+
+/* After a pass of the group's RK4: lane l's part of the step (events, impacts, the motion to an
+   event), as sim/kernel.py _step does after each RK4 attempt. Returns 1 when the lane's step is
+   done (t_div[l] >= 0 where it diverged). */
+static int lane_after_pass(Group *g, int l, LaneStep *st, int ok, int stops, int max_events, double *t_div) {
     const double dt = g->dt;
-    for (int l = 0; l < NL; l++) {
-        pend[l] = live[l];
-        any |= pend[l];
-        t[l] = (double)g->step[l] * dt;
-        hl[l] = dt;
-        h1[l] = dt;
-        ev[l] = 0;
-        mode[l] = TRY;
-    }
-    while (any) {
-        v4 tv, hv;
-        for (int l = 0; l < NL; l++) {
-            tv[l] = t[l];
-            hv[l] = mode[l] == FORCED ? h1[l] : hl[l];
+    double *lock = lane_lock(g, l);
+    if (st->mode == FORCED) {
+        if (!ok) {
+            t_div[l] = st->t + st->h1;
+            return 1;
         }
-        rk4_4(g, tv, hv, pend, ok);
-        any = 0;
-        for (int l = 0; l < NL; l++) {
-            if (!pend[l]) continue;
-            double *lock = lane_lock(g, l);
-            int done = 0;
-            if (mode[l] == FORCED) {
-                if (!ok[l]) {
-                    t_div[l] = t[l] + h1[l];
-                    done = 1;
-                } else {
-                    take_tried(g, l);
-                    mode[l] = TRY;
-                    ev[l]++;
-                    t[l] += h1[l];
-                    hl[l] -= h1[l];
-                    done = hl[l] <= 1e-12 * dt;
-                }
-            } else if (!ok[l]) {
-                t_div[l] = t[l] + hl[l];
-                done = 1;
-            } else {
-                double s_hit = 2.0, s_rel = 2.0, s_min = 1e-9 / hl[l];
-                int khit = 0, krel = 0;
-                if (stops[l]) {
-                    s_hit = first_crossing(g, l, hl[l], lock, &khit);
-                    s_rel = first_release(g, l, lock, &krel);
-                }
-                double s_kink = 2.0, s_clip = first_clip(g, l, t[l], hl[l], s_min);
-                if (s_clip < s_kink) s_kink = s_clip;
-                if (s_kink < s_hit && s_kink < s_rel && s_kink <= 1.0 && ev[l] < max_events) {
-                    h1[l] = s_kink * hl[l];
-                    mode[l] = FORCED;
-                } else if (s_rel < s_hit && s_rel <= 1.0 && ev[l] < max_events) {
-                    double hh = s_rel * hl[l];
-                    advance_dense(g, l, hl[l], s_rel);
-                    lock[krel] = 0.0;
-                    ev[l]++;
-                    t[l] += hh;
-                    hl[l] -= hh;
-                    done = hl[l] <= 1e-12 * dt;
-                } else if (s_hit <= 1.0 && ev[l] < max_events) {
-                    double hh = s_hit * hl[l];
-                    advance_dense(g, l, hl[l], s_hit);
-                    impact(g, l, khit);
-                    ev[l]++;
-                    t[l] += hh;
-                    hl[l] -= hh;
-                    done = hl[l] <= 1e-12 * dt;
-                } else {
-                    take_tried(g, l);
-                    if (s_hit <= 1.0) project_overshoots(g, l);
-                    done = 1;
-                }
-            }
-            if (done)
-                pend[l] = 0;
-            else
-                any = 1;
-        }
+        take_tried(g, l);
+        st->mode = TRY;
+        st->ev++;
+        st->t += st->h1;
+        st->hl -= st->h1;
+        return st->hl <= 1e-12 * dt;
     }
+    if (!ok) {
+        t_div[l] = st->t + st->hl;
+        return 1;
+    }
+    double s_hit = 2.0, s_rel = 2.0, s_min = 1e-9 / st->hl;
+    int khit = 0, krel = 0;
+    if (stops) {
+        s_hit = first_crossing(g, l, st->hl, lock, &khit);
+        s_rel = first_release(g, l, lock, &krel);
+    }
+    double s_kink = 2.0, s_clip = first_clip(g, l, st->t, st->hl, s_min);
+    if (s_clip < s_kink) s_kink = s_clip;
+    if (s_kink < s_hit && s_kink < s_rel && s_kink <= 1.0 && st->ev < max_events) {
+        st->h1 = s_kink * st->hl;
+        st->mode = FORCED;
+        return 0;
+    }
+    if (s_rel < s_hit && s_rel <= 1.0 && st->ev < max_events) {
+        double hh = s_rel * st->hl;
+        advance_dense(g, l, st->hl, s_rel);
+        lock[krel] = 0.0;
+        st->ev++;
+        st->t += hh;
+        st->hl -= hh;
+        return st->hl <= 1e-12 * dt;
+    }
+    if (s_hit <= 1.0 && st->ev < max_events) {
+        double hh = s_hit * st->hl;
+        advance_dense(g, l, st->hl, s_hit);
+        impact(g, l, khit);
+        st->ev++;
+        st->t += hh;
+        st->hl -= hh;
+        return st->hl <= 1e-12 * dt;
+    }
+    take_tried(g, l);
+    if (s_hit <= 1.0) project_overshoots(g, l);
+    return 1;
 }
 
 /* ---- the rollouts (sim/kernel.py _rollout_b, rollout_batch) ---- */
@@ -1174,29 +1194,57 @@ static int run_group(const Batch *bt, long b0, int nl) {
             for (int k = 0; k < nj; k++) stops[l] |= PV(&g, F_STOPS, k)[l] != 0.0;
         }
         int max_events = MAX_EVENTS_PER_JOINT * nj + 2 * nj;
-        for (long r = 0; r < bt->n_rec + 1; r++) {
-            if (r > 0) {
-                for (long s = 0; s < bt->steps_per_rec; s++) {
-                    int any = 0;
-                    for (int l = 0; l < NL; l++) any |= live[l];
-                    if (!any) break;
-                    step4(&g, live, stops, max_events, t_div);
-                    for (int l = 0; l < NL; l++) {
-                        if (!live[l]) continue;
-                        if (t_div[l] >= 0.0) {
-                            live[l] = 0;
-                            continue;
-                        }
-                        if (stops[l]) hold_locked(&g, l);
-                        for (int k = 0; k < nj; k++) {
-                            double p_ = fabs(g.q[3 + k][l] - g.q[2 + k][l]);
-                            if (p_ > maxphi[l][k]) maxphi[l][k] = p_;
-                        }
-                        g.step[l]++;
-                    }
-                }
+        /* Lanes run asynchronously: each pass of the group's RK4 takes every active lane's next
+           piece of work, whatever step it is on, so a lane whose step ends (or has an event) does
+           not idle while another finishes its own. A lane's numbers depend on its own lane only:
+           the same as stepping the lanes in lockstep, and as the scalar kernel. */
+        const long spr = bt->steps_per_rec, total = bt->n_rec * spr;
+        long taken[NL];
+        int act[NL], ok[NL], any = 0;
+        LaneStep st[NL];
+        for (int l = 0; l < NL; l++) {
+            taken[l] = 0;
+            act[l] = live[l] && total > 0;
+            any |= act[l];
+            lane_begin(&g, l, &st[l]);
+        }
+        for (int l = 0; l < nl; l++) {
+            record1(bt, &g, l, bl[l], 0);
+            if (!act[l]) /* diverged before this call, or no step asked: the state as it is */
+                for (long r = 1; r <= bt->n_rec; r++) record1(bt, &g, l, bl[l], r);
+        }
+        while (any) {
+            v4 tv, hv;
+            for (int l = 0; l < NL; l++) {
+                tv[l] = st[l].t;
+                hv[l] = st[l].mode == FORCED ? st[l].h1 : st[l].hl;
             }
-            for (int l = 0; l < nl; l++) record1(bt, &g, l, bl[l], r);
+            rk4_4(&g, tv, hv, act, ok);
+            any = 0;
+            for (int l = 0; l < NL; l++) {
+                if (!act[l]) continue;
+                if (lane_after_pass(&g, l, &st[l], ok[l], stops[l], max_events, t_div)) {
+                    if (t_div[l] >= 0.0) { /* diverged: frozen from here (its records too) */
+                        act[l] = 0;
+                        for (long r = taken[l] / spr + 1; r <= bt->n_rec; r++) record1(bt, &g, l, bl[l], r);
+                        continue;
+                    }
+                    if (stops[l]) hold_locked(&g, l);
+                    for (int k = 0; k < nj; k++) {
+                        double p_ = fabs(g.q[3 + k][l] - g.q[2 + k][l]);
+                        if (p_ > maxphi[l][k]) maxphi[l][k] = p_;
+                    }
+                    g.step[l]++;
+                    taken[l]++;
+                    if (taken[l] % spr == 0) record1(bt, &g, l, bl[l], taken[l] / spr);
+                    if (taken[l] == total) {
+                        act[l] = 0;
+                        continue;
+                    }
+                    lane_begin(&g, l, &st[l]);
+                }
+                any |= act[l];
+            }
         }
         for (int l = 0; l < nl; l++) {
             long b = bl[l];
@@ -1255,8 +1303,8 @@ typedef struct {
 
 #define KV(w, r, i) ((w)->K[(r) * (w)->m + (i)])
 
-static void net_derivative4(const Net *w, const v4 *z, v4 *zd) {
-    const int n = w->n, nj = w->nj;
+static inline __attribute__((always_inline)) void net_derivative4(const Net *w, const int n, const v4 *z, v4 *zd) {
+    const int nj = w->nj;
     /* the entries zero in every lane are skipped, as matsuoka.derivative skips a zero weight;
        one zero in some lanes only is skipped there by the select */
     for (int i = 0; i < n; i++) {
@@ -1276,17 +1324,31 @@ static void net_derivative4(const Net *w, const v4 *z, v4 *zd) {
     }
 }
 
-static void net_step4(Net *w, v4 h) {
-    const int m = w->m;
+static inline __attribute__((always_inline)) void net_step4_impl(Net *w, const int n, const int m, v4 h) {
     v4 *zs = &KV(w, 4, 0);
-    net_derivative4(w, w->z, &KV(w, 0, 0));
+    net_derivative4(w, n, w->z, &KV(w, 0, 0));
     for (int r = 1; r < 4; r++) {
         v4 c = r < 3 ? 0.5 * h : h;
         for (int i = 0; i < m; i++) zs[i] = w->z[i] + c * KV(w, r - 1, i);
-        net_derivative4(w, zs, &KV(w, r, 0));
+        net_derivative4(w, n, zs, &KV(w, r, 0));
     }
     v4 h6 = h / 6.0;
     for (int i = 0; i < m; i++) w->z1[i] = w->z[i] + h6 * (KV(w, 0, i) + 2.0 * KV(w, 1, i) + 2.0 * KV(w, 2, i) + KV(w, 3, i));
+}
+
+/* the step compiled for the common sizes (8 and 16 neurons: 4 and 8 modules) with n a constant,
+   so its short loops unroll (the same operations: the same numbers), and for any size */
+static __attribute__((noinline)) void net_step4_8(Net *w, v4 h) { net_step4_impl(w, 8, 16, h); }
+static __attribute__((noinline)) void net_step4_16(Net *w, v4 h) { net_step4_impl(w, 16, 32, h); }
+static __attribute__((noinline)) void net_step4_any(Net *w, v4 h) { net_step4_impl(w, w->n, w->m, h); }
+
+static void net_step4(Net *w, v4 h) {
+    if (w->n == 8 && w->m == 16)
+        net_step4_8(w, h);
+    else if (w->n == 16 && w->m == 32)
+        net_step4_16(w, h);
+    else
+        net_step4_any(w, h);
 }
 
 static double net_first_kink(const Net *w, int l, double h, double s_min) {

@@ -23,7 +23,7 @@ from ..errors import ConfigError
 from ..physics.fluid import Fluid
 from ..physics.model import model_for
 from ..robot import Robot, load_robot
-from . import kernel, lanes
+from . import lanes
 from .config import DEFAULT_DT, SimConfig, whole_multiple
 from .controllers import SCHEDULE, ControllerBatch
 from .recording import Recording
@@ -133,7 +133,12 @@ def _run(robot: Robot, fluid: Fluid, controller: ControllerBatch, state: State, 
     rows = np.ascontiguousarray(controller.rows, dtype=np.float64)
     spc = steps_per_command(controller, dt)
     # the lane kernel where it serves the batch (bit-identical numbers), else the Numba one
-    run, align = (lanes.rollout_batch, lanes.WIDTH) if lanes.serves(controller.kind, P, state.z.shape[1]) else (kernel.rollout_batch, 1)
+    if lanes.serves(controller.kind, P, state.z.shape[1]):
+        run, align = lanes.rollout_batch, lanes.WIDTH
+    else:
+        from . import kernel  # only here: its import loads compiled code a lane-served run never needs
+
+        run, align = kernel.rollout_batch, 1
 
     def chunk(s: slice) -> None:
         run(P[s], controller.kind, rows[s], spc, dt, n_records, steps_per_record, State(*(a[s] for a in state)),

@@ -53,12 +53,12 @@ def offsets(n, nj):  # pragma: no cover - compiled
 
 def layout(n: int, n_joints: int) -> dict[str, slice]:
     """Slices of a row for n neurons and ``n_joints`` outputs, by block name."""
-    o = offsets(n, n_joints)
+    o = offsets.py_func(n, n_joints)  # the Python function: no compiled code loaded for a layout
     return {name: slice(o[i], o[i + 1]) for i, name in enumerate(BLOCKS)}
 
 
 def row_length(n: int, n_joints: int) -> int:
-    return int(offsets(n, n_joints)[-1])
+    return int(offsets.py_func(n, n_joints)[-1])
 
 
 def pack(tau1: np.ndarray, tau2: np.ndarray, b: np.ndarray, s: np.ndarray, C: np.ndarray,

@@ -179,3 +179,20 @@ print(loaded, "mubot.sim.kernel" in sys.modules, "mubot.physics.stops" in sys.mo
     run = subprocess.run([sys.executable, "-c", code, str(tmp_path / "run")], capture_output=True, text=True, check=True)
     assert run.stdout.split("\n")[-2] == "[] False False"
     assert (tmp_path / "run" / "final.json").is_file()
+
+
+@pytest.mark.parametrize("joints", [4, 8, 6])  # 8 and 16 neurons (the sizes compiled apart), 12 (any size)
+def test_the_precomputed_networks_are_bit_identical(monkeypatch, joints):
+    # perturbed Table 4-1 networks whose neurons' kinks cut steps in some lanes and not others
+    # (lanes step asynchronously), 7 of them: a whole group and a partial one
+    from mubot.cpg import cpg_controller_from_spec
+    from mubot.cpg.integration import integrate
+
+    space = cpg_controller_from_spec("thesis-table-4-1", joints)[1].space
+    rng = np.random.default_rng(joints)
+    x = space.defaults() * (1.0 + 0.2 * rng.standard_normal((7, space.dim)))
+    nets = [space.network(v) for v in space.check(np.clip(x, space.lower(), space.upper()))]
+    a, b = _both(monkeypatch, lambda: integrate(nets, 3.0, dt=1e-3, record_rate=100.0))
+    np.testing.assert_array_equal(a.z, b.z)
+    np.testing.assert_array_equal(a.voltage, b.voltage)
+    assert ((a.x.min(axis=1) < 0) & (a.x.max(axis=1) > 0)).any(axis=1).all()  # neurons of every network cross zero: kinks

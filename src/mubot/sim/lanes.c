@@ -1441,50 +1441,64 @@ static int net_group(const double *rows, int row_len, const double *z0, int m, d
                 if (nz) w.fk[i * nj + w.nf[i]++] = k;
             }
         }
-        for (long r = 0; r < T; r++) {
-            if (r > 0) {
-                for (long st = 0; st < steps_per_rec; st++) {
-                    double hl[NL], h1[NL];
-                    int ev[NL], mode[NL], pend[NL], any = 1;
-                    for (int l = 0; l < NL; l++) {
-                        hl[l] = dt;
-                        h1[l] = dt;
-                        ev[l] = 0;
-                        mode[l] = TRY;
-                        pend[l] = l < nl;
-                    }
-                    while (any) {
-                        v4 hv;
-                        for (int l = 0; l < NL; l++) hv[l] = mode[l] == FORCED ? h1[l] : hl[l];
-                        net_step4(&w, hv);
-                        any = 0;
-                        for (int l = 0; l < NL; l++) {
-                            if (!pend[l]) continue;
-                            int done = 0;
-                            if (mode[l] == FORCED) {
-                                for (int i = 0; i < m; i++) w.z[i][l] = w.z1[i][l];
-                                hl[l] -= h1[l];
-                                ev[l]++;
-                                mode[l] = TRY;
-                            } else {
-                                double s = net_first_kink(&w, l, hl[l], 1e-9 / hl[l]);
-                                if (s > 1.0 || ev[l] == 2 * n) {
-                                    for (int i = 0; i < m; i++) w.z[i][l] = w.z1[i][l];
-                                    done = 1;
-                                } else {
-                                    h1[l] = s * hl[l];
-                                    mode[l] = FORCED;
-                                }
-                            }
-                            if (done)
-                                pend[l] = 0;
-                            else
-                                any = 1;
-                        }
+        /* lanes step asynchronously, as the rollouts' (the networks are autonomous: a lane's
+           numbers do not depend on the step the others are on) */
+        const long total = n_rec * steps_per_rec;
+        double hl[NL], h1[NL];
+        long taken[NL];
+        int ev[NL], mode[NL], act[NL], any = 0;
+        for (int l = 0; l < NL; l++) {
+            hl[l] = h1[l] = dt;
+            ev[l] = 0;
+            mode[l] = TRY;
+            taken[l] = 0;
+            act[l] = l < nl && total > 0;
+            any |= act[l];
+        }
+        for (int l = 0; l < nl; l++) {
+            net_record(&w, l, out_z + ((b0 + l) * T) * m, out_v + ((b0 + l) * T) * nj);
+            if (total == 0)
+                for (long r = 1; r < T; r++) net_record(&w, l, out_z + ((b0 + l) * T + r) * m, out_v + ((b0 + l) * T + r) * nj);
+        }
+        while (any) {
+            v4 hv;
+            for (int l = 0; l < NL; l++) hv[l] = mode[l] == FORCED ? h1[l] : hl[l];
+            net_step4(&w, hv);
+            any = 0;
+            for (int l = 0; l < NL; l++) {
+                if (!act[l]) continue;
+                int done = 0;
+                if (mode[l] == FORCED) {
+                    for (int i = 0; i < m; i++) w.z[i][l] = w.z1[i][l];
+                    hl[l] -= h1[l];
+                    ev[l]++;
+                    mode[l] = TRY;
+                } else {
+                    double s = net_first_kink(&w, l, hl[l], 1e-9 / hl[l]);
+                    if (s > 1.0 || ev[l] == 2 * n) {
+                        for (int i = 0; i < m; i++) w.z[i][l] = w.z1[i][l];
+                        done = 1;
+                    } else {
+                        h1[l] = s * hl[l];
+                        mode[l] = FORCED;
                     }
                 }
+                if (done) {
+                    taken[l]++;
+                    if (taken[l] % steps_per_rec == 0) {
+                        long r = taken[l] / steps_per_rec;
+                        net_record(&w, l, out_z + ((b0 + l) * T + r) * m, out_v + ((b0 + l) * T + r) * nj);
+                    }
+                    if (taken[l] == total) {
+                        act[l] = 0;
+                        continue;
+                    }
+                    hl[l] = h1[l] = dt;
+                    ev[l] = 0;
+                    mode[l] = TRY;
+                }
+                any = 1;
             }
-            for (int l = 0; l < nl; l++) net_record(&w, l, out_z + ((b0 + l) * T + r) * m, out_v + ((b0 + l) * T + r) * nj);
         }
     }
     void *ps[] = {w.tau1, w.tau2, w.b, w.s, w.C, w.F, w.O, w.z, w.z1, w.K, w.cj, w.nc, w.fk, w.nf};

@@ -12,9 +12,10 @@
    RK4's later stages run on vectors of four doubles (GCC vector types: AVX2 where the CPU has
    it). What is per rollout stays scalar on its lane: the stops' complementarity problem at the
    first stage, the event searches, impacts and the motion to an event on the step's continuous
-   extension. A lane with an event inside a step goes on with the rest of its step in the next
-   pass of the group's RK4 (its own time and step length, the others' results discarded):
-   masked, per-lane event handling.
+   extension. The lanes step asynchronously: each pass of the group's RK4 takes every lane's next
+   piece of work at its own time and step length (the rest of a step cut by an event, or its next
+   step), so a lane with events does not hold the others: per-lane event handling. The step is
+   compiled apart for 5 and 9 segments (its loops unrolled), and for any count.
 
    Not here (the Numba kernel runs them): controllers with a state (matsuoka) and compliant stops
    (their sub-stepping differs per rollout). */

@@ -40,23 +40,18 @@ class SymmetricStateWarning(UserWarning):
 
 
 def _vec(value, n: int, field_name: str, *, positive: bool = False, nonneg: bool = False) -> np.ndarray:
-    if isinstance(value, (float, int)):  # the common case, checked without NumPy's reductions (a network is built per rollout)
-        lo = float(value)
-        a = None
-    else:
-        a = np.asarray(value, dtype=float)
-        if a.ndim == 0:
-            lo, a = float(a), None
-    if a is None:
-        if n and not math.isfinite(lo):
-            raise ConfigError(f"{field_name}: non-finite value")
+    a = None if isinstance(value, (float, int)) else np.asarray(value, dtype=float)
+    if a is None or a.ndim == 0:  # one value for every neuron: checked without NumPy's reductions (a network per rollout)
+        lo = float(value if a is None else a)
+        finite = math.isfinite(lo)
         a = np.full(n, lo)
     else:
         if a.shape != (n,):
             raise ConfigError(f"{field_name}: expected 1 or {n} values, got {a.size}")
-        if not np.isfinite(a).all():
-            raise ConfigError(f"{field_name}: non-finite value")
-        lo = a.min() if (positive or nonneg) and n else 0.0
+        finite = bool(np.isfinite(a).all())
+        lo = a.min() if n and finite and (positive or nonneg) else 0.0
+    if n and not finite:
+        raise ConfigError(f"{field_name}: non-finite value")
     if positive and n and lo <= 0:
         raise ConfigError(f"{field_name}: must be > 0, got {lo:g}")
     if nonneg and n and lo < 0:

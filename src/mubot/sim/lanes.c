@@ -1008,7 +1008,6 @@ static void project_overshoots(Group *g, int l) {
 
 enum { TRY, FORCED };
 
-/* live[l]: lanes still integrating; t_div[l] set (>= 0) for a lane that diverges in this step */
 /* One lane's step in progress (sim/kernel.py _step): its time t, what is left of the step hl, the
    length h1 of a forced piece (to a kink of a clip), the events taken, and whether the next pass
    tries the rest of the step (TRY) or takes the forced piece (FORCED). */
